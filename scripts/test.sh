@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Set-up (idempotent) + the whole default test suite. Extra arguments go to pytest,
+# e.g. scripts/test.sh -k planner, or scripts/test.sh -m slow for the long sweeps.
+set -euo pipefail
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+"$ROOT/scripts/setup.sh"
+# shellcheck source=/dev/null
+source "$ROOT/scripts/env.sh"
+cd "$ROOT"
+# Parallel over the cores (pytest-xdist); each worker gets its own ROS_DOMAIN_ID (tests/conftest.py).
+set +e
+python -m pytest -p no:cacheprovider -n "${EHM_TEST_WORKERS:-2}" -m "${EHM_TEST_MARKERS:-not slow}" "$@"
+rc=$?
+set -e
+if [ "$rc" -eq 5 ]; then echo "[test] error: no tests were collected" >&2; exit 1; fi
+exit "$rc"

@@ -1,0 +1,28 @@
+"""Test-session set-up shared by all tests.
+
+Each pytest process (and each xdist worker) gets its own ROS_DOMAIN_ID *before* rclpy is imported
+anywhere, so parallel workers, parallel test runs and leftover processes never exchange messages.
+(ROS_LOCALHOST_ONLY / LOCALHOST discovery alone do not isolate processes of one host: ROS_WHEELS.md.)
+"""
+
+from __future__ import annotations
+
+import os
+import zlib
+
+# Domain ids 0..232 are usable with Fast DDS; keep 0..9 and the interactive default 42 free.
+_DOMAIN_BASE, _DOMAIN_SPAN = 100, 120
+
+
+def _pick_domain_id() -> int:
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    index = int(worker[2:]) if worker.startswith("gw") and worker[2:].isdigit() else 0
+    run_uid = os.environ.get("PYTEST_XDIST_TESTRUNUID") or f"{os.getpid()}"
+    return _DOMAIN_BASE + (zlib.crc32(run_uid.encode()) + index) % _DOMAIN_SPAN
+
+
+if "EHM_TEST_DOMAIN_FIXED" not in os.environ:
+    os.environ["ROS_DOMAIN_ID"] = str(_pick_domain_id())
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+os.environ.setdefault("MPLBACKEND", "Agg")
