@@ -46,7 +46,7 @@ fi
 h=$(cd "$ROOT" && find msgs/ehm_msgs -type f | LC_ALL=C sort | xargs cat | sha256sum | cut -d' ' -f1)
 if ! stamp_ok msgs "$h" || [ ! -d "$VENV/lib/python3.11/site-packages/ehm_msgs" ]; then
   log "building msgs/ehm_msgs"
-  rm -rf "$ROOT/build/ehm_msgs"
+  rm -rf "$ROOT/build/ehm_msgs"; mkdir -p "$ROOT/build"
   (
     export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV" PATH="$VENV/bin:$PATH"
     cmake -S "$ROOT/msgs/ehm_msgs" -B "$ROOT/build/ehm_msgs" -DCMAKE_INSTALL_PREFIX="$VENV" \
