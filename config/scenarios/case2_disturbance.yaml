@@ -1,0 +1,37 @@
+# Seed Case 2 (§5.2, Fig. 5.4): anti-disturbance test. A 1 kN external force steps onto the rod at
+# t = 2 s while the cylinder follows a smooth periodic trajectory; C1 (ARC, adaptive) against C2 (DRC: the
+# same law with the adaptation off). C1's load estimate converges to the new load and its error vanishes;
+# C2 keeps a residual error.
+name: case2_disturbance
+description: "single cylinder, 1 kN step at t = 2 s, C1 (ARC) vs C2 (DRC)"
+duration: 6.0
+mode: sim
+rates: {control: 1000.0, planner: 100.0, command: 20.0}
+plant:
+  kind: cylinder
+  machine: config/machine/single_cylinder.yaml
+  initial_position: [0.25]
+  force_profile:
+    - {kind: step, amplitude: 1000.0, start_time: 2.0}   # N, positive pushes the rod out
+  seed: 0
+command:
+  mode: profile
+  reference_hold: foh
+  profile:
+    kind: sine
+    stroke: 0.5
+    offset: 0.25
+    amplitude: 0.10
+    period: 4.0
+    ramp_time: 1.0
+    t_start: 0.0
+planner:
+  v_min: [-0.20]
+  v_max: [0.20]
+  a_min: [-1.0]
+  a_max: [1.0]
+controller:
+  kind: arc
+variants:
+  C1: {controller: {kind: arc}}
+  C2: {controller: {kind: drc}}

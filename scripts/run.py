@@ -1,0 +1,55 @@
+#!/usr/bin/env python3
+"""Run a scenario on the ROS 2 node graph (command, planner, controller, actuation, recorder as separate
+processes) and record it: scripts/run.py config/scenarios/case1_constrained.yaml [--out bags/NAME].
+
+Bags (rosbag2 directory, MCAP) go to <out>/<variant>/bag (or <out>/bag for a scenario without variants);
+node parameters and logs sit next to them. Exit code: 0 if every run completed and no node died.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+from ehm.config import ConfigError  # noqa: E402
+from ehm.runner import run_scenario_file  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("scenario", help="scenario YAML (e.g. config/scenarios/case1_constrained.yaml)")
+    ap.add_argument("--out", help="output directory (default bags/<scenario name>)")
+    ap.add_argument("--variant", action="append", help="run only this variant (repeatable)")
+    ap.add_argument("--duration", type=float, help="override the scenario duration [s]")
+    ap.add_argument("--no-record", action="store_true", help="do not start the recorder")
+    ap.add_argument("--executor", choices=("single", "events"), default="events",
+                    help="rclpy executor of the nodes (default: events)")
+    ap.add_argument("--timeout", type=float, help="abort a run after this many wall seconds")
+    ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID for the nodes (default: $ROS_DOMAIN_ID or 42)")
+    ap.add_argument("--quiet", action="store_true", help="no progress line")
+    ap.add_argument("--single-process", action="store_true",
+                    help="run all nodes in this process on one executor (faster; same results)")
+    a = ap.parse_args(argv)
+    overrides = {"duration": a.duration} if a.duration else None
+    try:
+        results = run_scenario_file(a.scenario, out=a.out, variants=a.variant, record=not a.no_record,
+                                    executor=a.executor, timeout=a.timeout, show_progress=not a.quiet,
+                                    overrides=overrides, domain_id=a.domain_id,
+                                    single_process=a.single_process)
+    except (ConfigError, ValueError, FileNotFoundError) as exc:
+        print(f"[run] error: {exc}", file=sys.stderr)
+        return 2
+    for r in results:
+        status = "ok" if r.ok else "FAILED (" + ", ".join(r.died or ["interrupted"]) + ")"
+        print(f"[run] {r.name}: {status}; bag {os.path.relpath(r.bag)}")
+    if any(r.interrupted for r in results):
+        return 130
+    return 0 if all(r.ok for r in results) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,178 @@
+"""Actuation node: owns the simulated plant; /ehm/valve_commands in, /ehm/cylinder_states,
+/ehm/hydraulics and (lockstep) /clock out.
+
+Lockstep (scenario mode ``sim``): the node owns time. It waits until the graph is up (``node.wait_for``
+conditions), then publishes /clock and the state of tick k, and advances the plant to k+1 only when the
+controller's command stamped t_k has arrived. A command missing for longer than
+``node.lockstep_timeout`` (wall time, e.g. a dead controller) is replaced by a neutral valve command
+(logged), so the machine goes to its safe state and the run goes on. After the last tick it exits.
+
+Realtime (mode ``realtime``): a wall-clock timer at the control rate steps the plant with the latest
+valid command; a command older than ``node.input_timeout`` [s] → valves neutral.
+
+Bad commands (wrong names/length, NaN/inf, wrong mode) are rejected with a logged error and count as no
+command.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+from ehm.nodes.common import (TOPICS, finite_array, measurement_msgs, node_config, node_kwargs, ns_to_time, qos,
+                              reorder, run_node, time_to_ns)
+from ehm.nodes.graph import node_setup
+from ehm.runner import PROGRESS_PREFIX
+from ehm.sim import build
+
+
+class ActuationNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("actuation", **node_kwargs(**kwargs))
+        self.setup = node_setup(node_config(self))
+        sc = self.setup.scenario
+        self.executor_kind = self.setup.options.executor
+        self.plant = build.build_plant(sc.plant)
+        self.names = tuple(self.plant.names)
+        self.head_area, self.rod_area = build.cylinder_areas(self.plant)
+        self.mode = self.plant.command_mode
+        self.neutral = np.zeros(len(self.names))
+        self.dt = self.setup.period_ns / 1e9
+        self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], qos())
+        from ehm_msgs.msg import HydraulicState, ValveCommand
+        from sensor_msgs.msg import JointState
+
+        self.pub_state = self.create_publisher(JointState, TOPICS["cylinder_states"], qos())
+        self.pub_hyd = self.create_publisher(HydraulicState, TOPICS["hydraulics"], qos())
+        self.create_subscription(ValveCommand, TOPICS["valve_commands"], self._on_command, qos())
+        self.k = 0
+        self.done = False
+        self.finished = False
+        self.exit_code = 0
+        self.started = False
+        self._t_ready = None
+        self._t_wait = time.monotonic()
+        self._last_cmd = None          # realtime: (command array, wall time)
+        self._errors = 0
+        self._progress_every = max(1, int(round(0.5 / self.dt)))
+        if self.setup.lockstep:
+            self.create_timer(0.02, self._lockstep_watch)
+        else:
+            self.create_timer(self.dt, self._realtime_tick)
+        self.get_logger().info(f"actuation: {sc.plant.kind} plant {self.names}, mode {sc.mode}, "
+                               f"{self.setup.n_ticks} ticks of {self.dt * 1e3:.3g} ms")
+
+    # -- helpers ----------------------------------------------------------------------------------------
+    def _stamp_ns(self) -> int:
+        if self.setup.lockstep:
+            return self.k * self.setup.period_ns
+        return self.get_clock().now().nanoseconds
+
+    def _publish_state(self) -> None:
+        ns = self._stamp_ns()
+        meas = self.plant.measure()
+        tip = self.plant.tipping_moment() if hasattr(self.plant, "tipping_moment") else 0.0
+        js, hs = measurement_msgs(ns, self.names, meas, self.head_area, self.rod_area, tip)
+        if self.setup.lockstep:
+            self.pub_clock.publish(Clock(clock=ns_to_time(ns)))
+        self.pub_state.publish(js)
+        self.pub_hyd.publish(hs)
+        self._t_wait = time.monotonic()
+
+    def _parse_command(self, msg) -> np.ndarray | None:
+        try:
+            if msg.mode != self.mode:
+                raise ValueError(f"mode '{msg.mode}' but the plant takes '{self.mode}'")
+            idx = reorder(msg.name, self.names, "valve_commands")
+            return finite_array(msg.command, len(self.names), "valve_commands.command")[idx]
+        except ValueError as exc:
+            self._errors += 1
+            self.get_logger().error(f"rejected valve command: {exc}", throttle_duration_sec=1.0)
+            return None
+
+    def _advance(self, command: np.ndarray) -> None:
+        self.plant.step(command, self.dt)
+        self.k += 1
+        self._publish_state()
+        if self.k % self._progress_every == 0:
+            print(f"{PROGRESS_PREFIX}{self.k * self.dt:.3f}", flush=True)
+        if self.k >= self.setup.n_ticks:
+            self.get_logger().info(f"run complete at t = {self.k * self.dt:.3f} s")
+            self.finished = True
+            # linger so that the last messages reach the recorder before the publishers go away
+            self._linger = self.create_timer(self.setup.options.settle_time, self._end)
+
+    def _end(self) -> None:
+        self.done = True
+
+    # -- lockstep ---------------------------------------------------------------------------------------
+    def _graph_ready(self) -> bool:
+        for w in self.setup.options.wait_for:
+            topic, _, count = w.rpartition(":")
+            if self.count_subscribers(topic) < int(count):
+                return False
+        return True
+
+    def _lockstep_watch(self) -> None:
+        now = time.monotonic()
+        if self.done or self.finished:
+            return
+        if not self.started:
+            if self._graph_ready():
+                if self._t_ready is None:
+                    self._t_ready = now
+                elif now - self._t_ready >= self.setup.options.settle_time:
+                    self.started = True
+                    self.get_logger().info("graph ready: lockstep starts")
+                    self._publish_state()
+            elif now - self._t_wait > self.setup.options.startup_timeout:
+                self.get_logger().fatal(f"graph not ready after {self.setup.options.startup_timeout} s "
+                                        f"(wait_for {list(self.setup.options.wait_for)})")
+                self.exit_code = 3
+                self.done = True
+            return
+        if now - self._t_wait > self.setup.options.lockstep_timeout:
+            self.get_logger().error(f"no valve command for tick {self.k} within "
+                                    f"{self.setup.options.lockstep_timeout} s: valves neutral",
+                                    throttle_duration_sec=1.0)
+            self._advance(self.neutral)
+
+    def _on_command(self, msg) -> None:
+        cmd = self._parse_command(msg)
+        if not self.setup.lockstep:
+            if cmd is not None:
+                self._last_cmd = (cmd, time.monotonic())
+            return
+        if not self.started or self.finished:
+            return
+        k = time_to_ns(msg.header.stamp) // self.setup.period_ns
+        if k != self.k:
+            if k > self.k:
+                self.get_logger().error(f"valve command for future tick {k} (now {self.k}) ignored")
+            return
+        self._advance(self.neutral if cmd is None else cmd)
+
+    # -- realtime ---------------------------------------------------------------------------------------
+    def _realtime_tick(self) -> None:
+        if self.finished:
+            return
+        cmd = self.neutral
+        if self._last_cmd is not None and time.monotonic() - self._last_cmd[1] <= self.setup.options.input_timeout:
+            cmd = self._last_cmd[0]
+        if not self.started:
+            self.started = True
+            self._publish_state()
+            return
+        self._advance(cmd)
+
+
+def main(argv=None) -> int:
+    return run_node(ActuationNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

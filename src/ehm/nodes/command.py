@@ -1,0 +1,112 @@
+"""Command node: the command layer. Publishes cylinder setpoints (x_d, ẋ_d) on /ehm/setpoints at the
+command rate (20 Hz), the desired tool pose on /ehm/end_effector/desired and the measured one (FK of
+/ehm/cylinder_states) on /ehm/end_effector/measured. Mode from the scenario's ``command`` section:
+
+- ``profile``: 1-D desired trajectory of the single-cylinder rig;
+- ``task``: task-space path of the tool point (e.g. the 12 s square) through the IK;
+- ``teleop``: /ehm/cmd_vel (TwistStamped: linear.x, linear.z [m/s], angular.y [rad/s] tool pitch)
+  integrated into a desired tool pose, clipped to the speed limits and the workspace; no command for
+  longer than the teleop timeout → hold. NaN/inf twists are rejected with a logged error.
+
+Lockstep: the node acts on the state messages stamped at command ticks.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+from rclpy.node import Node
+
+from ehm.nodes.common import (TOPICS, joint_state_msg, measurement_from_msgs, node_config, node_kwargs, pose_msg,
+                              qos, run_node, time_to_ns)
+from ehm.nodes.graph import node_setup
+from ehm.sim import build
+from ehm.sim.layers import CommandLayer, tick_time
+
+
+class CommandNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("command", **node_kwargs(**kwargs))
+        self.setup = node_setup(node_config(self))
+        sc = self.setup.scenario
+        self.executor_kind = self.setup.options.executor
+        self.names = tuple(sc.names)
+        kin = build.build_kinematics(sc.plant)
+        self.layer = CommandLayer(build.build_source(sc, kin), kin)
+        from geometry_msgs.msg import PoseStamped, TwistStamped
+        from sensor_msgs.msg import JointState
+
+        self.pub_sp = self.create_publisher(JointState, TOPICS["setpoints"], qos())
+        self.pub_desired = self.create_publisher(PoseStamped, TOPICS["ee_desired"], qos())
+        self.pub_measured = self.create_publisher(PoseStamped, TOPICS["ee_measured"], qos())
+        self.create_subscription(JointState, TOPICS["cylinder_states"], self._on_state, qos())
+        self.teleop = sc.command.mode == "teleop"
+        if self.teleop:
+            self.create_subscription(TwistStamped, TOPICS["cmd_vel"], self._on_twist, qos(10))
+        self.initialised = False
+        self.done = False
+        self._t0_wall = None
+        if not self.setup.lockstep:
+            self.create_timer(1.0 / sc.rates.command, self._realtime_tick)
+        self.get_logger().info(f"command layer: mode '{sc.command.mode}' for {self.names}")
+
+    def _now(self) -> float:
+        """Run time [s]: sim time in lockstep (from the last state), wall time since start otherwise."""
+        if self._t0_wall is None:
+            self._t0_wall = time.monotonic()
+        return time.monotonic() - self._t0_wall
+
+    def _on_twist(self, msg):
+        vals = (msg.twist.linear.x, msg.twist.linear.z, msg.twist.angular.y)
+        if not all(math.isfinite(v) for v in vals):
+            self.get_logger().error(f"rejected cmd_vel with non-finite values {vals}", throttle_duration_sec=1.0)
+            return
+        try:
+            self.layer.source.command(self._now() if not self.setup.lockstep else self._sim_t, *vals)
+        except ValueError as exc:
+            self.get_logger().error(f"rejected cmd_vel: {exc}", throttle_duration_sec=1.0)
+
+    _sim_t = 0.0
+
+    def _on_state(self, msg):
+        try:
+            meas = measurement_from_msgs(self.names, msg, None)
+        except ValueError as exc:
+            self.get_logger().error(f"invalid cylinder state: {exc}", throttle_duration_sec=1.0)
+            return
+        ns = time_to_ns(msg.header.stamp)
+        pose = self.layer.measured_pose(meas)
+        if pose is not None:
+            self.pub_measured.publish(pose_msg(ns, pose.x, pose.z, pose.pitch))
+        if not self.initialised:
+            self.layer.reset(meas)
+            self.initialised = True
+        if not self.setup.lockstep:
+            return
+        k = ns // self.setup.period_ns
+        if self.setup.schedule.is_command_tick(k) and k < self.setup.n_ticks:
+            t = tick_time(k, self.setup.period_ns)
+            self._sim_t = t
+            self._publish(ns, self.layer.tick(t))
+
+    def _publish(self, ns: int, sp) -> None:
+        self.pub_sp.publish(joint_state_msg(ns, self.names, sp.position, sp.velocity))
+        if sp.pose is not None:
+            self.pub_desired.publish(pose_msg(ns, sp.pose.x, sp.pose.z, sp.pose.pitch))
+        if not sp.valid:
+            self.get_logger().warn(f"setpoint limited: {sp.message}", throttle_duration_sec=2.0)
+
+    def _realtime_tick(self):
+        if not self.initialised:
+            return
+        self._publish(self.get_clock().now().nanoseconds, self.layer.tick(self._now()))
+
+
+def main(argv=None) -> int:
+    return run_node(CommandNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,305 @@
+"""Shared plumbing of the ehm rclpy nodes: parameters, time stamps, QoS, message <-> signal conversion,
+and a main() runner with clean shutdown. No algorithm code lives here or in any node.
+
+Timing model (DESIGN.md): in sim-time *lockstep* mode the actuation node owns time; every message carries
+the stamp of the control tick k it belongs to (t_k = k * control_period, as integer nanoseconds), and
+each node acts on tick k once the upstream messages stamped for that tick have arrived. In *realtime*
+mode the same nodes act on wall-clock timers using the latest messages.
+"""
+
+from __future__ import annotations
+
+import importlib
+import signal
+import sys
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Header
+
+from ehm.config import ConfigError, from_mapping
+from ehm.rosparams import flatten, unflatten
+from ehm.signals import ControlOutput, CylinderMeasurement, PlannedSample
+
+NS_PER_S = 1_000_000_000
+
+#: Topic names of DESIGN.md (default namespace /ehm).
+TOPICS = {
+    "cmd_vel": "/ehm/cmd_vel",
+    "setpoints": "/ehm/setpoints",
+    "planned": "/ehm/planned",
+    "valve_commands": "/ehm/valve_commands",
+    "cylinder_states": "/ehm/cylinder_states",
+    "hydraulics": "/ehm/hydraulics",
+    "controller_state": "/ehm/controller_state",
+    "ee_desired": "/ehm/end_effector/desired",
+    "ee_measured": "/ehm/end_effector/measured",
+    "estop": "/ehm/estop",
+    "clock": "/clock",
+}
+
+#: ROS type of every topic (used by the recorder and the replay tool).
+TOPIC_TYPES = {
+    "/ehm/cmd_vel": "geometry_msgs/msg/TwistStamped",
+    "/ehm/setpoints": "sensor_msgs/msg/JointState",
+    "/ehm/planned": "ehm_msgs/msg/CylinderTrajectory",
+    "/ehm/valve_commands": "ehm_msgs/msg/ValveCommand",
+    "/ehm/cylinder_states": "sensor_msgs/msg/JointState",
+    "/ehm/hydraulics": "ehm_msgs/msg/HydraulicState",
+    "/ehm/controller_state": "ehm_msgs/msg/ControllerState",
+    "/ehm/end_effector/desired": "geometry_msgs/msg/PoseStamped",
+    "/ehm/end_effector/measured": "geometry_msgs/msg/PoseStamped",
+    "/ehm/estop": "std_msgs/msg/Bool",
+    "/clock": "rosgraph_msgs/msg/Clock",
+}
+
+
+def qos(depth: int = 100, best_effort: bool = False) -> QoSProfile:
+    """Keep-last QoS used on the ehm topics (reliable by default; deep enough for a lagging recorder)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE)
+
+
+def message_class(msgtype: str):
+    """'pkg/msg/Type' -> the rclpy message class."""
+    try:
+        pkg, kind, name = msgtype.split("/")
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    except (ValueError, ImportError, AttributeError) as exc:
+        raise ValueError(f"cannot import message type {msgtype!r}: {exc}") from exc
+
+
+# --- time -----------------------------------------------------------------------------------------------
+def ns_to_time(ns: int) -> Time:
+    return Time(sec=int(ns // NS_PER_S), nanosec=int(ns % NS_PER_S))
+
+
+def time_to_ns(t: Time) -> int:
+    return int(t.sec) * NS_PER_S + int(t.nanosec)
+
+
+def header(ns: int, frame_id: str = "base_link") -> Header:
+    return Header(stamp=ns_to_time(ns), frame_id=frame_id)
+
+
+def period_ns(rate_hz: float) -> int:
+    """Period of ``rate_hz`` as integer nanoseconds (rates must divide 1 s into whole nanoseconds)."""
+    p = NS_PER_S / float(rate_hz)
+    if rate_hz <= 0 or abs(p - round(p)) > 1e-6:
+        raise ValueError(f"rate {rate_hz} Hz must be > 0 and give an integer period in ns")
+    return int(round(p))
+
+
+# --- parameters -----------------------------------------------------------------------------------------
+def node_config(node: Node) -> dict:
+    """All parameters of ``node`` (declared from the params file overrides) as a nested mapping."""
+    params = {name: p.value for name, p in node.get_parameters_by_prefix("").items()
+              if name not in ("use_sim_time", "start_type_description_service")}
+    return unflatten(params)
+
+
+def load_config(node: Node, cls, key: str | None = None):
+    """Typed configuration of a node; a ConfigError is logged (naming the key) and re-raised."""
+    data = node_config(node)
+    if key is not None:
+        data = data.get(key, {})
+    try:
+        return from_mapping(cls, data, key or "")
+    except ConfigError as exc:
+        node.get_logger().fatal(f"invalid parameters: {exc}")
+        raise
+
+
+# --- signals <-> messages -------------------------------------------------------------------------------
+def finite_array(values: Sequence[float], n: int, what: str) -> np.ndarray:
+    """Array of length ``n`` with finite values, else ValueError naming ``what``."""
+    a = np.asarray(list(values), dtype=float)
+    if a.size != n:
+        raise ValueError(f"{what}: expected {n} values, got {a.size}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{what}: non-finite value in {a.tolist()}")
+    return a
+
+
+def reorder(names_msg: Sequence[str], names: Sequence[str], what: str) -> list[int]:
+    """Indices mapping the message's name order onto ``names``; ValueError for unknown/missing names."""
+    names_msg = list(names_msg)
+    if len(set(names_msg)) != len(names_msg):
+        raise ValueError(f"{what}: duplicate names {names_msg}")
+    missing = [n for n in names if n not in names_msg]
+    unknown = [n for n in names_msg if n not in names]
+    if missing or unknown:
+        raise ValueError(f"{what}: names {names_msg} do not match {list(names)}"
+                         f"{' (missing ' + str(missing) + ')' if missing else ''}"
+                         f"{' (unknown ' + str(unknown) + ')' if unknown else ''}")
+    return [names_msg.index(n) for n in names]
+
+
+def joint_state_msg(ns: int, names: Sequence[str], position, velocity=(), effort=()):
+    from sensor_msgs.msg import JointState
+
+    return JointState(header=header(ns), name=list(names), position=[float(v) for v in position],
+                      velocity=[float(v) for v in velocity], effort=[float(v) for v in effort])
+
+
+def measurement_msgs(ns: int, names: Sequence[str], meas: CylinderMeasurement, head_area, rod_area,
+                     tipping_moment: float = 0.0):
+    """(JointState, HydraulicState) for a measurement; effort = P_head*A_head - P_rod*A_rod [N]."""
+    from ehm_msgs.msg import HydraulicState
+
+    force = meas.head_pressure * np.asarray(head_area) - meas.rod_pressure * np.asarray(rod_area)
+    js = joint_state_msg(ns, names, meas.position, meas.velocity, force)
+    hs = HydraulicState(header=header(ns), name=list(names),
+                        head_pressure=meas.head_pressure.tolist(), rod_pressure=meas.rod_pressure.tolist(),
+                        head_flow=meas.head_flow.tolist(), rod_flow=meas.rod_flow.tolist(),
+                        supply_pressure=float(meas.supply_pressure), pump_flow=float(meas.pump_flow),
+                        load_sensing_pressure=float(meas.load_sensing_pressure),
+                        tipping_moment=float(tipping_moment))
+    return js, hs
+
+
+def measurement_from_msgs(names: Sequence[str], js, hs, tank_pressure: float = 0.0) -> CylinderMeasurement:
+    """CylinderMeasurement from a JointState and a HydraulicState (validated; ValueError if bad)."""
+    n = len(names)
+    idx = reorder(js.name, names, "cylinder_states")
+    pos = finite_array(js.position, n, "cylinder_states.position")[idx]
+    vel = finite_array(js.velocity, n, "cylinder_states.velocity")[idx]
+    if hs is None:
+        nan = np.full(n, np.nan)
+        return CylinderMeasurement(pos, vel, nan, nan, tank_pressure=tank_pressure)
+    hidx = reorder(hs.name, names, "hydraulics")
+    return CylinderMeasurement(
+        position=pos, velocity=vel,
+        head_pressure=finite_array(hs.head_pressure, n, "hydraulics.head_pressure")[hidx],
+        rod_pressure=finite_array(hs.rod_pressure, n, "hydraulics.rod_pressure")[hidx],
+        head_flow=np.asarray(hs.head_flow, dtype=float)[hidx] if len(hs.head_flow) == n else np.zeros(n),
+        rod_flow=np.asarray(hs.rod_flow, dtype=float)[hidx] if len(hs.rod_flow) == n else np.zeros(n),
+        supply_pressure=float(hs.supply_pressure), tank_pressure=tank_pressure,
+        pump_flow=float(hs.pump_flow), load_sensing_pressure=float(hs.load_sensing_pressure))
+
+
+def planned_msg(ns: int, names: Sequence[str], s: PlannedSample):
+    from ehm_msgs.msg import CylinderTrajectory
+
+    return CylinderTrajectory(
+        header=header(ns), name=list(names), position=s.position.tolist(), velocity=s.velocity.tolist(),
+        acceleration=s.acceleration.tolist(), velocity_min=s.velocity_min.tolist(),
+        velocity_max=s.velocity_max.tolist(), acceleration_min=s.acceleration_min.tolist(),
+        acceleration_max=s.acceleration_max.tolist())
+
+
+def planned_from_msg(names: Sequence[str], msg) -> PlannedSample:
+    n = len(names)
+    idx = reorder(msg.name, names, "planned")
+    f = lambda field: finite_array(getattr(msg, field), n, f"planned.{field}")[idx]  # noqa: E731
+    return PlannedSample(f("position"), f("velocity"), f("acceleration"), f("velocity_min"),
+                         f("velocity_max"), f("acceleration_min"), f("acceleration_max"))
+
+
+def valve_msg(ns: int, names: Sequence[str], command, mode: str):
+    from ehm_msgs.msg import ValveCommand
+
+    return ValveCommand(header=header(ns), name=list(names), command=[float(c) for c in command], mode=mode)
+
+
+def controller_state_msg(ns: int, kind: str, names: Sequence[str], ref, out: ControlOutput):
+    from ehm_msgs.msg import ControllerState
+
+    est = np.asarray(out.parameter_estimates, dtype=float).reshape(-1)
+    load = np.asarray(out.load_force_estimate, dtype=float).reshape(-1)
+    return ControllerState(
+        header=header(ns), controller=kind, name=list(names),
+        reference_position=np.asarray(ref.position, dtype=float).tolist(),
+        reference_velocity=np.asarray(ref.velocity, dtype=float).tolist(),
+        position_error=np.asarray(out.position_error, dtype=float).tolist(),
+        velocity_error=np.asarray(out.velocity_error, dtype=float).tolist(),
+        command=np.asarray(out.command, dtype=float).tolist(),
+        saturated=[bool(s) for s in np.asarray(out.saturated).reshape(-1)],
+        parameter_names=list(out.parameter_names), parameter_estimates=est.tolist(),
+        load_force_estimate=load.tolist())
+
+
+def pose_msg(ns: int, x: float, z: float, pitch: float):
+    """PoseStamped in base_link for a planar tool pose (x, z [m], pitch about +y [rad])."""
+    import math
+
+    from geometry_msgs.msg import PoseStamped
+
+    m = PoseStamped(header=header(ns))
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = float(x), 0.0, float(z)
+    m.pose.orientation.w = math.cos(pitch / 2.0)
+    m.pose.orientation.y = math.sin(pitch / 2.0)
+    return m
+
+
+# --- process runner -------------------------------------------------------------------------------------
+def make_executor(kind: str = "single", context=None):
+    """'single' (SingleThreadedExecutor) or 'events' (rclpy.experimental.EventsExecutor; always spun with
+    a finite timeout, see ROS_WHEELS.md)."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    if kind == "single":
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f"executor must be 'single' or 'events', got {kind!r}")
+
+
+def run_node(factory, argv: list[str] | None = None, executor: str = "single") -> int:
+    """Create the node from ``factory()``, spin until shutdown/SIGINT/SIGTERM or ``node.done``, return
+    the exit code (``node.exit_code`` if set; 2 for a configuration error)."""
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    stop = {"flag": False}
+
+    def _stop(*_):
+        stop["flag"] = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    node = None
+    code = 0
+    try:
+        try:
+            node = factory()
+        except (ConfigError, ValueError) as exc:
+            print(f"[ehm] configuration error: {exc}", file=sys.stderr, flush=True)
+            return 2
+        ex = make_executor(getattr(node, "executor_kind", executor))
+        ex.add_node(node)
+        while rclpy.ok() and not stop["flag"] and not getattr(node, "done", False):
+            ex.spin_once(timeout_sec=0.05)
+        code = int(getattr(node, "exit_code", 0) or 0)
+        close = getattr(node, "close", None)
+        if callable(close):
+            close()
+        ex.shutdown(timeout_sec=1.0)
+    finally:
+        if node is not None:
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 - shutting down anyway
+                pass
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code
+
+
+def node_kwargs(**kwargs) -> dict[str, Any]:
+    """Constructor keywords shared by all ehm nodes (parameters come from --params-file overrides, or
+    from ``parameter_overrides`` when a test builds the node in-process); extra keywords (context, ...)
+    are passed through to rclpy's Node."""
+    return {"automatically_declare_parameters_from_overrides": True,
+            "allow_undeclared_parameters": True, **kwargs}
+
+
+def parameter_overrides(config: Mapping[str, Any]) -> list:
+    """rclpy Parameters for a nested node configuration (what --params-file would give)."""
+    from rclpy.parameter import Parameter
+
+    return [Parameter(name, value=value) for name, value in flatten(config).items()]

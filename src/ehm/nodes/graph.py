@@ -1,0 +1,73 @@
+"""What every ehm node reads from its parameters: the scenario and its own options (no algorithm code).
+
+The run script writes, for each node, ``ros__parameters = flatten({"scenario": <run mapping>,
+"node": <node options>})``. Each node rebuilds its core objects from the scenario with
+:mod:`ehm.sim.build`, exactly as the offline loop does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from ehm.config import ConfigError, from_mapping
+from ehm.sim.layers import TickSchedule, period_ns_of
+from ehm.sim.scenario import Scenario, scenario_from_mapping
+
+
+@dataclass(frozen=True)
+class NodeOptions:
+    """Options shared by the ehm nodes (``node:`` section of their parameters).
+
+    executor: "single" | "events". input_timeout [s]: an input older than this counts as stale
+    (sim time in lockstep mode, wall time in realtime mode). wait_for: start-up conditions of the
+    actuation node, "topic:count" = at least count subscribers on topic (lockstep starts when all hold).
+    startup_timeout / lockstep_timeout [s wall]: give up waiting for the graph / apply a neutral valve
+    command if the controller's command for a tick does not arrive within this time.
+    """
+
+    executor: str = "single"
+    input_timeout: float = 0.05
+    wait_for: tuple[str, ...] = ()
+    startup_timeout: float = 60.0
+    lockstep_timeout: float = 2.0
+    settle_time: float = 0.5
+
+    def validate(self):
+        if self.executor not in ("single", "events"):
+            raise ValueError(f"executor must be 'single' or 'events', got {self.executor!r}")
+        for name in ("input_timeout", "startup_timeout", "lockstep_timeout"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0 s, got {getattr(self, name)}")
+        for w in self.wait_for:
+            topic, _, count = w.rpartition(":")
+            if not topic or not count.isdigit():
+                raise ValueError(f"wait_for entries are 'topic:count', got {w!r}")
+
+
+@dataclass
+class NodeSetup:
+    scenario: Scenario
+    options: NodeOptions
+    period_ns: int
+    schedule: TickSchedule
+
+    @property
+    def lockstep(self) -> bool:
+        return self.scenario.mode == "sim"
+
+    @property
+    def n_ticks(self) -> int:
+        import math
+
+        return int(math.floor(self.scenario.duration * self.scenario.rates.control + 1e-9))
+
+
+def node_setup(config: Mapping[str, Any]) -> NodeSetup:
+    """Parse a node's nested parameter mapping (ConfigError naming the key)."""
+    if "scenario" not in config:
+        raise ConfigError("scenario", "missing: the node needs the scenario written by scripts/run.py")
+    sc = scenario_from_mapping(config["scenario"])
+    opts = from_mapping(NodeOptions, config.get("node", {}), "node")
+    return NodeSetup(sc, opts, period_ns_of(sc.rates.control),
+                     TickSchedule(sc.rates.planner_every, sc.rates.command_every))

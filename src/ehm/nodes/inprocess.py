@@ -1,0 +1,75 @@
+"""The whole node graph in one process: the same node classes, one executor.
+
+Used by the integration tests (real nodes spun in-process) and by ``scripts/run.py --single-process``
+(faster: no inter-process hops). The nodes get exactly the parameters the run script would write.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any, Mapping, Optional
+
+from ehm.nodes.common import make_executor, parameter_overrides
+from ehm.runner import wait_for_conditions
+
+
+def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, context=None,
+                node_options: Optional[Mapping[str, Mapping[str, Any]]] = None) -> dict:
+    """Create command, planner, controller, actuation (and a recorder if ``record``) nodes in-process."""
+    from ehm.nodes.actuation import ActuationNode
+    from ehm.nodes.command import CommandNode
+    from ehm.nodes.controller import ControllerNode
+    from ehm.nodes.planner import PlannerNode
+    from ehm.nodes.recorder import RecorderNode
+
+    extra = dict(node_options or {})
+    nodes = {}
+    if record is not None:
+        nodes["recorder"] = RecorderNode(context=context,
+                                         parameter_overrides=parameter_overrides({"output": str(record)}))
+    classes = {"command": CommandNode, "planner": PlannerNode, "controller": ControllerNode,
+               "actuation": ActuationNode}
+    for name, cls in classes.items():
+        opts = dict(extra.get(name, {}))
+        if name == "actuation":
+            opts.setdefault("wait_for", wait_for_conditions(record is not None))
+            opts.setdefault("settle_time", 0.2)
+        cfg = {"scenario": dict(mapping), "node": opts}
+        nodes[name] = cls(context=context, parameter_overrides=parameter_overrides(cfg))
+    return nodes
+
+
+def spin_graph(nodes: dict, executor: str = "events", context=None, timeout: float = 600.0) -> bool:
+    """Spin all nodes until the actuation node is done; returns False on timeout."""
+    ex = make_executor(executor, context=context)
+    for n in nodes.values():
+        ex.add_node(n)
+    deadline = time.monotonic() + timeout
+    ok = True
+    try:
+        while not nodes["actuation"].done:
+            ex.spin_once(timeout_sec=0.05)
+            if time.monotonic() > deadline:
+                ok = False
+                break
+    finally:
+        if "recorder" in nodes:
+            nodes["recorder"].close()
+        ex.shutdown(timeout_sec=1.0)
+        for n in nodes.values():
+            n.destroy_node()
+    return ok
+
+
+def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str = "events",
+                  timeout: float = 600.0) -> bool:
+    """Init rclpy, run the graph of one scenario run in this process, shut down. True if it completed."""
+    import rclpy
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        return spin_graph(build_graph(mapping, record, context=ctx), executor, context=ctx, timeout=timeout)
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -1,0 +1,147 @@
+"""Planner node: /ehm/setpoints (20 Hz) → /ehm/planned (100 Hz), the nonlinear-filter planner with the
+bounds from the scenario's ``planner`` section; each CylinderTrajectory carries the bounds in force.
+
+Activation without a jump: the planner is reset from the first measured state (/ehm/cylinder_states).
+Setpoints with NaN/inf, a wrong length or unknown/missing names are rejected with a logged error; the
+last valid target stays. Lockstep: planner tick k is processed when the state stamped t_k and, on
+command ticks, the setpoint stamped t_k have arrived (a setpoint missing for ``node.lockstep_timeout``
+wall seconds → the last target is kept).
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+from rclpy.node import Node
+
+from ehm.command import Setpoint
+from ehm.nodes.common import (TOPICS, finite_array, measurement_from_msgs, node_config, node_kwargs,
+                              planned_msg, qos, reorder, run_node, time_to_ns)
+from ehm.nodes.graph import node_setup
+from ehm.nodes.lockstep import TickInputs
+from ehm.sim import build
+from ehm.sim.layers import PlanningLayer, tick_time
+
+
+class PlannerNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("planner", **node_kwargs(**kwargs))
+        self.setup = node_setup(node_config(self))
+        sc = self.setup.scenario
+        self.executor_kind = self.setup.options.executor
+        self.names = tuple(sc.names)
+        if sc.planner.pump_flow_max is not None:
+            head, rod = build.cylinder_areas(build.build_plant(sc.plant))
+        else:
+            head = rod = None
+        self.layer = PlanningLayer(build.build_planner(sc, head, rod), self.names, sc.command.reference_hold)
+        from ehm_msgs.msg import CylinderTrajectory
+        from sensor_msgs.msg import JointState
+
+        self.pub = self.create_publisher(CylinderTrajectory, TOPICS["planned"], qos())
+        self.create_subscription(JointState, TOPICS["cylinder_states"], self._on_state, qos())
+        self.create_subscription(JointState, TOPICS["setpoints"], self._on_setpoint, qos())
+        self.inputs = TickInputs()
+        self.k = 0
+        self.initialised = False
+        self.finished = False
+        self._latest_sp = None
+        self.errors = 0
+        if self.setup.lockstep:
+            self.create_timer(0.02, self._watch)
+        else:
+            self.create_timer(1.0 / sc.rates.planner, self._realtime_tick)
+        self.get_logger().info(f"planner for {self.names} at {sc.rates.planner:g} Hz")
+
+    def _k(self, msg) -> int:
+        return time_to_ns(msg.header.stamp) // self.setup.period_ns
+
+    def _parse_setpoint(self, msg) -> Setpoint | None:
+        try:
+            idx = reorder(msg.name, self.names, "setpoints")
+            x = finite_array(msg.position, len(self.names), "setpoints.position")[idx]
+            v = (finite_array(msg.velocity, len(self.names), "setpoints.velocity")[idx]
+                 if len(msg.velocity) else np.zeros(len(self.names)))
+            return Setpoint(self.names, x, v)
+        except ValueError as exc:
+            self.errors += 1
+            self.get_logger().error(f"rejected setpoint (last valid target kept): {exc}",
+                                    throttle_duration_sec=1.0)
+            return None
+
+    def _on_state(self, msg):
+        if self.setup.lockstep:
+            k = self._k(msg)
+            if self.setup.schedule.is_planner_tick(k):
+                self.inputs.put("state", k, msg)
+                self._try()
+        elif not self.initialised:
+            self._initialise(msg)
+
+    def _on_setpoint(self, msg):
+        sp = self._parse_setpoint(msg)
+        if self.setup.lockstep:
+            self.inputs.put("setpoint", self._k(msg), sp)   # None = rejected: keep the last target
+            self._try()
+        elif sp is not None:
+            self._latest_sp = sp
+
+    def _initialise(self, js) -> bool:
+        try:
+            meas = measurement_from_msgs(self.names, js, None)
+        except ValueError as exc:
+            self.get_logger().error(f"cannot initialise from the measured state: {exc}", throttle_duration_sec=1.0)
+            return False
+        self.layer.reset(meas)
+        self.initialised = True
+        return True
+
+    # -- lockstep ---------------------------------------------------------------------------------------
+    def _needs(self, k):
+        return ["state", "setpoint"] if self.setup.schedule.is_command_tick(k) else ["state"]
+
+    def _try(self, force: bool = False):
+        while not self.finished:
+            k = self.k
+            missing = self.inputs.missing(k, self._needs(k))
+            if missing and not (force and missing == ["setpoint"]):
+                return
+            t = tick_time(k, self.setup.period_ns)
+            if not self.initialised and not self._initialise(self.inputs.get("state", k)):
+                return
+            sp = self.inputs.get("setpoint", k)
+            if sp is not None:
+                self.layer.set_setpoint(t, sp)
+            self.pub.publish(planned_msg(k * self.setup.period_ns, self.names, self.layer.tick(t)))
+            self.inputs.drop_before(k + 1)
+            self.k += self.setup.schedule.planner_every
+            self.inputs.start_wait()
+            force = False
+            if self.k >= self.setup.n_ticks:
+                self.finished = True
+
+    def _watch(self):
+        if self.inputs.waiting_since() > self.setup.options.lockstep_timeout and self.inputs.has("state", self.k):
+            self.get_logger().error(f"no setpoint for tick {self.k}: keeping the last target",
+                                    throttle_duration_sec=1.0)
+            self._try(force=True)
+
+    # -- realtime ---------------------------------------------------------------------------------------
+    def _realtime_tick(self):
+        if not self.initialised:
+            return
+        ns = self.get_clock().now().nanoseconds
+        t = ns / 1e9
+        if self._latest_sp is not None:
+            self.layer.set_setpoint(t, self._latest_sp)
+            self._latest_sp = None
+        self.pub.publish(planned_msg(ns, self.names, self.layer.tick(t)))
+
+
+def main(argv=None) -> int:
+    return run_node(PlannerNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,96 @@
+"""Recorder node: subscribes to the ehm topics and /clock as raw CDR bytes and writes a rosbag2 directory
+(metadata.yaml + MCAP, Jazzy typestore, ehm_msgs registered) with :class:`ehm.bag.BagWriter`.
+
+Parameters (ros__parameters):
+  output (str, required)        bag directory to create
+  topics (str[])                topics to record (default: every topic of DESIGN.md and /clock)
+  chunk_size (int, 16384)       MCAP chunk size [bytes]; at most one chunk is lost if the node is killed
+  compression (str, "zstd")     "zstd" | "none"
+
+Message log times are the messages' own header stamps (sim time in lockstep runs), so a bag of a
+lockstep run is reproducible; messages without a header (std_msgs/Bool) get the node clock's time.
+The recorder is outside the lockstep chain: if it fails (disk full, killed) the control loop goes on;
+a write error is logged once and further messages are dropped.
+"""
+
+from __future__ import annotations
+
+import struct
+import sys
+from dataclasses import dataclass
+
+from rclpy.node import Node
+
+from ehm.bag import DEFAULT_CHUNK_SIZE, BagWriter
+from ehm.nodes.common import TOPIC_TYPES, load_config, message_class, node_kwargs, qos, run_node
+
+#: Types whose CDR payload starts with a builtin_interfaces/Time (a Header's stamp or Clock.clock).
+_STAMP_FIRST = {t for t in TOPIC_TYPES.values() if t != "std_msgs/msg/Bool"}
+
+
+@dataclass(frozen=True)
+class RecorderParams:
+    output: str
+    topics: tuple[str, ...] = tuple(TOPIC_TYPES)
+    chunk_size: int = DEFAULT_CHUNK_SIZE
+    compression: str = "zstd"
+    queue_depth: int = 1000
+
+    def validate(self):
+        unknown = [t for t in self.topics if t not in TOPIC_TYPES]
+        if unknown:
+            raise ValueError(f"topics: unknown topic(s) {unknown}; known: {sorted(TOPIC_TYPES)}")
+        if self.chunk_size < 1024:
+            raise ValueError(f"chunk_size must be >= 1024 bytes, got {self.chunk_size}")
+
+
+def stamp_ns(data: bytes) -> int | None:
+    """The leading builtin_interfaces/Time of a CDR payload, in ns (None if too short)."""
+    if len(data) < 12:
+        return None
+    little = data[1] & 0x01
+    sec, nsec = struct.unpack_from("<iI" if little else ">iI", data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+class RecorderNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("recorder", **node_kwargs(**kwargs))
+        self.params = load_config(self, RecorderParams)
+        self.writer = BagWriter(self.params.output, chunk_size=self.params.chunk_size,
+                                compression=self.params.compression)
+        self._reported_failure = False
+        self._subs = []
+        for topic in self.params.topics:
+            msgtype = TOPIC_TYPES[topic]
+            self.writer.add_topic(topic, msgtype)
+            self._subs.append(self.create_subscription(
+                message_class(msgtype), topic, self._callback(topic, msgtype),
+                qos(self.params.queue_depth), raw=True))
+        self.get_logger().info(f"recording {len(self.params.topics)} topics to {self.params.output}")
+
+    def _callback(self, topic: str, msgtype: str):
+        from_payload = msgtype in _STAMP_FIRST
+
+        def cb(data: bytes):
+            t = stamp_ns(data) if from_payload else None
+            if t is None:
+                t = self.get_clock().now().nanoseconds
+            if not self.writer.write(topic, t, data) and not self._reported_failure:
+                self._reported_failure = True
+                self.get_logger().error(f"bag writer failed ({self.writer.error}); dropping messages, "
+                                        "control is not affected")
+        return cb
+
+    def close(self):
+        self.writer.close()
+        self.get_logger().info(f"bag closed: {self.writer.message_count} messages"
+                               + (f" (writer error: {self.writer.error})" if self.writer.failed else ""))
+
+
+def main(argv=None) -> int:
+    return run_node(RecorderNode, argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,274 @@
+"""Start the ehm node graph for a scenario as separate processes, record it, and stop it cleanly.
+
+For each run of a scenario (its variants, or the scenario itself) the runner
+
+1. writes each node's ``ros__parameters`` (``{scenario: <run>, node: <options>}``) to
+   ``<out>/params/<node>.yaml``;
+2. starts the command, planner, controller, actuation and recorder nodes as separate processes
+   (``python -m ehm.nodes.<node> --ros-args --params-file ...``), logs in ``<out>/logs/``;
+3. shows progress (sim time / total) from the actuation node's progress lines;
+4. when the actuation node has finished the run, lets the recorder drain, then stops every node with
+   SIGINT (SIGKILL after a grace period); on Ctrl-C it stops everything the same way;
+5. reports any node that died, and returns non-zero if one did.
+
+No ROS import here (the nodes are child processes).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from ehm.config import REPO_ROOT
+from ehm.rosparams import params_file
+from ehm.sim.scenario import expand_variants, load_scenario_mapping, scenario_from_mapping
+
+NODES = ("recorder", "command", "planner", "controller", "actuation")
+PROGRESS_PREFIX = "EHM_PROGRESS "
+
+
+@dataclass
+class RunResult:
+    name: str
+    bag: Path
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
+    died: list[str] = field(default_factory=list)
+    wall_time: float = 0.0
+    sim_time: float = 0.0
+    interrupted: bool = False
+
+    @property
+    def ok(self) -> bool:
+        return not self.died and not self.interrupted and self.exit_codes.get("actuation") == 0
+
+
+def wait_for_conditions(record: bool) -> list[str]:
+    """Subscriber counts the actuation node waits for before the lockstep starts."""
+    r = 1 if record else 0
+    return [f"/ehm/cylinder_states:{3 + r}", f"/ehm/hydraulics:{1 + r}", f"/ehm/setpoints:{1 + r}",
+            f"/ehm/planned:{1 + r}", f"/ehm/valve_commands:{1 + r}"] + \
+        ([f"/ehm/controller_state:{r}", f"/clock:{r}", f"/ehm/end_effector/measured:{r}",
+          f"/ehm/end_effector/desired:{r}"] if record else [])
+
+
+def node_env(domain_id: int | None = None) -> dict:
+    env = os.environ.copy()
+    # The child must run its own ros-wheels bootstrap with this venv's libraries (ROS_WHEELS.md).
+    env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    env.setdefault("ROS_DOMAIN_ID", "42")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def python_executable() -> str:
+    venv_py = REPO_ROOT / ".venv" / "bin" / "python"
+    return str(venv_py) if venv_py.exists() else sys.executable
+
+
+class GraphRun:
+    """One run of the graph (one variant)."""
+
+    def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
+                 domain_id: int | None = None, extra_node_options: dict | None = None):
+        self.name = name
+        self.mapping = mapping
+        self.scenario = scenario_from_mapping(mapping)   # validate before starting anything
+        self.out = Path(out)
+        self.record = record
+        self.executor = executor
+        self.domain_id = domain_id
+        self.extra = extra_node_options or {}
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.logs: dict[str, Path] = {}
+
+    def _write_params(self) -> dict[str, Path]:
+        pdir = self.out / "params"
+        pdir.mkdir(parents=True, exist_ok=True)
+        files = {}
+        for node in NODES:
+            if node == "recorder":
+                if not self.record:
+                    continue
+                cfg = {"output": str(self.out / "bag")}
+            else:
+                opts = {"executor": self.executor, **self.extra.get(node, {})}
+                if node == "actuation" and self.scenario.mode == "sim":
+                    opts.setdefault("wait_for", wait_for_conditions(self.record))
+                cfg = {"scenario": self.mapping, "node": opts}
+            f = pdir / f"{node}.yaml"
+            f.write_text(yaml.safe_dump(params_file(node, cfg), sort_keys=False))
+            files[node] = f
+        return files
+
+    def start(self) -> None:
+        if self.out.exists():
+            shutil.rmtree(self.out)
+        (self.out / "logs").mkdir(parents=True)
+        files = self._write_params()
+        (self.out / "scenario.yaml").write_text(yaml.safe_dump(self.mapping, sort_keys=False))
+        env = node_env(self.domain_id)
+        py = python_executable()
+        for node, f in files.items():
+            log = self.out / "logs" / f"{node}.log"
+            self.logs[node] = log
+            fh = open(log, "wb")  # noqa: SIM115 - closed in stop()
+            self.procs[node] = subprocess.Popen(
+                [py, "-m", f"ehm.nodes.{node}", "--ros-args", "--params-file", str(f)],
+                stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True)
+            fh.close()
+
+    def progress(self) -> float:
+        """Latest sim time [s] reported by the actuation node (0 if none yet)."""
+        log = self.logs.get("actuation")
+        if log is None or not log.exists():
+            return 0.0
+        try:
+            with open(log, "rb") as fh:
+                fh.seek(max(0, log.stat().st_size - 4096))
+                tail = fh.read().decode(errors="replace")
+        except OSError:
+            return 0.0
+        for line in reversed(tail.splitlines()):
+            i = line.find(PROGRESS_PREFIX)
+            if i >= 0:
+                try:
+                    return float(line[i + len(PROGRESS_PREFIX):].split()[0])
+                except (ValueError, IndexError):
+                    pass
+        return 0.0
+
+    def stop(self, grace: float = 5.0) -> None:
+        for node, p in self.procs.items():
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGINT)
+                except ProcessLookupError:
+                    pass
+        deadline = time.monotonic() + grace
+        for p in self.procs.values():
+            while p.poll() is None and time.monotonic() < deadline:
+                time.sleep(0.02)
+        for p in self.procs.values():
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                p.wait()
+
+    def run(self, timeout: float | None = None, show_progress: bool = True, drain: float = 1.0) -> RunResult:
+        res = RunResult(self.name, self.out / "bag")
+        total = self.scenario.duration
+        t0 = time.monotonic()
+        self.start()
+        finished_codes: dict[str, int] = {}
+        last_print = 0.0
+        try:
+            while True:
+                for node, p in self.procs.items():
+                    code = p.poll()
+                    if code is not None and node not in finished_codes:
+                        finished_codes[node] = code
+                        if node != "actuation" and code != 0:
+                            res.died.append(node)
+                            print(f"\n[run] node '{node}' died (exit code {code}); see {self.logs[node]}",
+                                  file=sys.stderr, flush=True)
+                if "actuation" in finished_codes:
+                    break
+                now = time.monotonic()
+                if timeout is not None and now - t0 > timeout:
+                    print(f"\n[run] timeout after {timeout:.0f} s", file=sys.stderr)
+                    res.died.append("timeout")
+                    break
+                if show_progress and now - last_print > 0.5:
+                    last_print = now
+                    t = self.progress()
+                    print(f"\r[run] {self.name}: sim time {t:7.2f} / {total:.2f} s "
+                          f"({now - t0:6.1f} s wall)", end="", flush=True)
+                time.sleep(0.05)
+            if finished_codes.get("actuation", 1) == 0:
+                time.sleep(drain)   # let the recorder write the last messages
+        except KeyboardInterrupt:
+            res.interrupted = True
+            print("\n[run] interrupted: stopping all nodes", file=sys.stderr)
+        finally:
+            self.stop()
+        for node, p in self.procs.items():
+            res.exit_codes[node] = finished_codes.get(node, p.returncode)
+            if node not in finished_codes and node != "actuation" and p.returncode not in (0, None, -2):
+                res.died.append(node)
+        if res.exit_codes.get("actuation") not in (0,):
+            if "actuation" not in res.died:
+                res.died.append("actuation")
+        res.wall_time = time.monotonic() - t0
+        res.sim_time = self.progress()
+        if show_progress:
+            print(f"\r[run] {self.name}: done, {res.sim_time:.2f} s sim in {res.wall_time:.1f} s wall"
+                  f"{'' if res.ok else ' — FAILED: ' + ', '.join(res.died)}" + " " * 10, flush=True)
+        return res
+
+
+    def run_single_process(self, timeout: float | None = None) -> RunResult:
+        """The same graph with all nodes in this process (one executor): faster, for batch runs."""
+        from ehm.nodes.inprocess import run_inprocess
+
+        res = RunResult(self.name, self.out / "bag")
+        if self.out.exists():
+            shutil.rmtree(self.out)
+        self.out.mkdir(parents=True)
+        self._write_params()
+        (self.out / "scenario.yaml").write_text(yaml.safe_dump(self.mapping, sort_keys=False))
+        t0 = time.monotonic()
+        if self.domain_id is not None:
+            os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
+        ok = run_inprocess(self.mapping, res.bag if self.record else None, self.executor,
+                           timeout=timeout or 3600.0)
+        res.wall_time = time.monotonic() - t0
+        res.sim_time = self.scenario.duration if ok else 0.0
+        res.exit_codes = {"graph": 0 if ok else 1, "actuation": 0 if ok else 1}
+        if not ok:
+            res.died.append("timeout")
+        return res
+
+
+def run_scenario_file(path, out: str | Path | None = None, variants: list[str] | None = None,
+                      record: bool = True, executor: str = "events", timeout: float | None = None,
+                      show_progress: bool = True, overrides: dict | None = None,
+                      domain_id: int | None = None, single_process: bool = False) -> list[RunResult]:
+    """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>)."""
+    from ehm.sim.scenario import deep_merge
+
+    data = load_scenario_mapping(path)
+    if overrides:
+        data = deep_merge(data, overrides)
+    runs = expand_variants(data)
+    name = str(data.get("name", Path(path).stem))
+    base = Path(out) if out is not None else REPO_ROOT / "bags" / name
+    selected = variants or list(runs)
+    unknown = [v for v in selected if v not in runs]
+    if unknown:
+        raise ValueError(f"unknown variant(s) {unknown}; the scenario has {list(runs)}")
+    results = []
+    single = len(runs) == 1
+    for v in selected:
+        g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
+                     domain_id=domain_id)
+        if single_process:
+            results.append(g.run_single_process(timeout=timeout))
+        else:
+            results.append(g.run(timeout=timeout, show_progress=show_progress))
+        if results[-1].interrupted:
+            break
+    return results

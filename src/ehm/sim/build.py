@@ -1,0 +1,102 @@
+"""Build the core objects of a scenario (plant, kinematics, setpoint source, planner, controller).
+
+Used by the offline loop and by the nodes alike, so both compose exactly the same objects.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ehm.config import from_mapping, load_yaml
+from ehm.sim.scenario import PlantConfig, Scenario, deep_merge, resolve_path
+
+
+def plant_mapping(cfg: PlantConfig) -> dict:
+    """The plant's 'true' parameter mapping: its machine file's ``plant`` section + overrides."""
+    data = load_yaml(resolve_path(cfg.machine))
+    return deep_merge(data.get("plant", data), cfg.overrides)
+
+
+def build_force_profile(cfg: PlantConfig):
+    from ehm.plant import ForceProfile
+
+    return ForceProfile.from_mapping(list(cfg.force_profile)) if cfg.force_profile else None
+
+
+def build_arm_dynamics(cfg: PlantConfig):
+    from ehm.kinematics import load_arm
+    from ehm.plant.arm_dynamics import WorkingArmDynamics
+
+    return WorkingArmDynamics(load_arm(resolve_path(cfg.machine)))
+
+
+def build_kinematics(cfg: PlantConfig):
+    """Arm kinematics for the command layer (None for the single-cylinder rig)."""
+    if cfg.kind != "arm":
+        return None
+    from ehm.kinematics import ArmGeometry, ArmKinematics
+    from ehm.config import load
+
+    return ArmKinematics(load(ArmGeometry, resolve_path(cfg.machine), section="geometry"))
+
+
+def build_plant(cfg: PlantConfig):
+    """The plant of a scenario, reset to its initial position."""
+    fp = build_force_profile(cfg)
+    if cfg.kind == "cylinder":
+        from ehm.plant import CylinderPlantParams, ValveControlledCylinder
+
+        plant = ValveControlledCylinder(from_mapping(CylinderPlantParams, plant_mapping(cfg), "plant"),
+                                        force_profile=fp, seed=cfg.seed)
+    else:
+        from ehm.plant.arm_plant import WorkingArmPlant, load_hydraulics_params
+
+        if not cfg.hydraulics:
+            raise ValueError("plant.hydraulics: the arm needs a hydraulics file")
+        hyd = load_hydraulics_params(resolve_path(cfg.hydraulics), cfg.overrides)
+        plant = WorkingArmPlant(hyd, build_arm_dynamics(cfg), force_profile=fp, seed=cfg.seed)
+    x0 = np.asarray(cfg.initial_position, dtype=float)
+    if x0.size != len(plant.names):
+        raise ValueError(f"plant.initial_position needs {len(plant.names)} entries, got {x0.size}")
+    plant.reset(x0 if x0.size > 1 else float(x0[0]))
+    return plant
+
+
+def cylinder_areas(plant) -> tuple[np.ndarray, np.ndarray]:
+    """Head and rod areas [m²] of the plant's cylinders (signal order)."""
+    cyls = plant_cylinders(plant)
+    return (np.array([c.head_area for c in cyls]), np.array([c.rod_area for c in cyls]))
+
+
+def plant_cylinders(plant):
+    if hasattr(plant, "cylinders"):
+        return tuple(plant.cylinders)
+    return (plant.params.geometry,)
+
+
+def build_source(sc: Scenario, kinematics=None):
+    from ehm.command import make_setpoint_source
+
+    return make_setpoint_source(sc.command.mode, sc.command.params, kinematics)
+
+
+def build_planner(sc: Scenario, head_area=None, rod_area=None):
+    from ehm.planning import NonlinearFilterPlanner, PlannerParams
+
+    p = sc.planner
+    extra = {}
+    if p.pump_flow_max is not None:
+        extra = {"pump_flow_max": p.pump_flow_max, "head_area": tuple(float(a) for a in head_area),
+                 "rod_area": tuple(float(a) for a in rod_area)}
+    params = PlannerParams(period=1.0 / sc.rates.planner, v_min=p.v_min, v_max=p.v_max, a_min=p.a_min,
+                           a_max=p.a_max, synchronised=p.synchronised, **extra)
+    params.validate()
+    if len(params.v_min) != len(sc.names):
+        raise ValueError(f"planner bounds need {len(sc.names)} entries (one per cylinder {sc.names})")
+    return NonlinearFilterPlanner.from_params(params)
+
+
+def build_controller(sc: Scenario):
+    from ehm.control import make_controller
+
+    return make_controller(sc.controller.kind, sc.controller.params(), sc.names)

@@ -1,0 +1,194 @@
+"""Scenario files: one YAML per run (machine, layers' parameters, command source, disturbances, duration).
+
+A scenario is the single source from which the run script writes every node's ``ros__parameters``
+and from which the offline loop (:mod:`ehm.sim.loop`) builds the same core objects. Layout::
+
+    name: case1_constrained
+    description: "..."
+    duration: 6.0                 # [s] of (sim) time
+    mode: sim                     # sim: lockstep on sim time | realtime: wall-clock timers
+    rates: {control: 1000.0, planner: 100.0, command: 20.0}   # [Hz]; integer ratios required
+    plant:
+      kind: cylinder              # cylinder | arm
+      machine: config/machine/single_cylinder.yaml   # (arm: wheel_loader_arm.yaml)
+      hydraulics: null            # arm only: config/machine/wheel_loader_hydraulics.yaml
+      overrides: {}               # deep-merged onto the machine file's plant section
+      force_profile: []           # external force components (ehm.plant.ForceProfile)
+      initial_position: [0.05]    # cylinder positions at t = 0 [m]
+      seed: 0                     # sensor-noise RNG seed
+    command: {mode: profile, reference_hold: foh, profile: {...}}   # or task: {...} / teleop: {...}
+    planner: {v_min: [...], v_max: [...], a_min: [...], a_max: [...], synchronised: false,
+              pump_flow_max: null}
+    controller: {kind: arc, params_file: null, overrides: {}}       # params_file default config/control/<kind>.yaml
+    variants: {C1: {controller: {kind: arc}}, C2: {controller: {kind: drc}}}   # optional
+
+``variants`` name runs that differ from the base by a deep-merged patch (C1 vs C2 ...); a scenario
+without variants is a single run named after the scenario.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Mapping, Optional
+
+from ehm.config import CONFIG_DIR, REPO_ROOT, ConfigError, from_mapping, load_yaml
+
+
+def deep_merge(base: Mapping, patch: Mapping) -> dict:
+    """``base`` with ``patch`` merged in recursively (mappings merge, everything else replaces)."""
+    out = copy.deepcopy(dict(base))
+    for k, v in patch.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def resolve_path(p: str | Path) -> Path:
+    """A config path: absolute, or relative to the repository root (then to config/)."""
+    p = Path(p)
+    if p.is_absolute():
+        return p
+    for base in (REPO_ROOT, CONFIG_DIR):
+        if (base / p).exists():
+            return base / p
+    return REPO_ROOT / p
+
+
+@dataclass(frozen=True)
+class Rates:
+    """Layer rates [Hz]: control (actuation + controller), planner, command. Integer ratios."""
+
+    control: float = 1000.0
+    planner: float = 100.0
+    command: float = 20.0
+
+    def validate(self):
+        for name in ("control", "planner", "command"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"rates.{name} must be > 0 Hz, got {getattr(self, name)}")
+        for fast, slow in (("control", "planner"), ("planner", "command")):
+            r = getattr(self, fast) / getattr(self, slow)
+            if r < 1 or abs(r - round(r)) > 1e-9:
+                raise ValueError(f"rates.{fast}/rates.{slow} must be a whole number >= 1, got {r}")
+
+    @property
+    def control_period(self) -> float:
+        return 1.0 / self.control
+
+    @property
+    def planner_every(self) -> int:
+        """Control ticks per planner tick."""
+        return int(round(self.control / self.planner))
+
+    @property
+    def command_every(self) -> int:
+        """Control ticks per command tick."""
+        return int(round(self.control / self.command))
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    kind: Literal["cylinder", "arm"]
+    machine: str
+    hydraulics: Optional[str] = None
+    overrides: dict[str, Any] = field(default_factory=dict)
+    force_profile: tuple[dict[str, Any], ...] = ()
+    initial_position: tuple[float, ...] = ()
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class CommandConfig:
+    mode: Literal["profile", "task", "teleop"]
+    reference_hold: Literal["foh", "zoh"] = "foh"
+    profile: dict[str, Any] = field(default_factory=dict)
+    task: dict[str, Any] = field(default_factory=dict)
+    teleop: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def params(self) -> dict:
+        return getattr(self, self.mode)
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    v_min: tuple[float, ...]
+    v_max: tuple[float, ...]
+    a_min: tuple[float, ...]
+    a_max: tuple[float, ...]
+    synchronised: bool = False
+    pump_flow_max: Optional[float] = None
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    kind: Literal["arc", "drc", "lightweight", "open_loop", "pid"]
+    params_file: Optional[str] = None
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def section(self) -> str:
+        """Section of the params file holding this controller's parameters ("drc" reads "arc")."""
+        return "arc" if self.kind == "drc" else self.kind
+
+    def params(self) -> dict:
+        """The controller's parameter mapping: the ``<section>`` of its params file (default
+        ``config/control/<section>.yaml``) deep-merged with the overrides."""
+        path = resolve_path(self.params_file or f"config/control/{self.section}.yaml")
+        data = load_yaml(path)
+        if self.section not in data:
+            raise ConfigError("controller.params_file", f"{path} has no section '{self.section}'")
+        return deep_merge(data[self.section], self.overrides)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    duration: float
+    plant: PlantConfig
+    command: CommandConfig
+    planner: PlannerConfig
+    controller: ControllerConfig
+    description: str = ""
+    mode: Literal["sim", "realtime"] = "sim"
+    rates: Rates = Rates()
+    variants: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self):
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"duration must be > 0 s, got {self.duration}")
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return ("cylinder",) if self.plant.kind == "cylinder" else ("boom", "arm", "tilt")
+
+
+def load_scenario_mapping(path: str | Path) -> dict:
+    return load_yaml(resolve_path(path))
+
+
+def scenario_from_mapping(data: Mapping[str, Any]) -> Scenario:
+    """Validate a scenario mapping (ConfigError naming the key on any problem)."""
+    return from_mapping(Scenario, data)
+
+
+def expand_variants(data: Mapping[str, Any]) -> dict[str, dict]:
+    """{run name: full scenario mapping} — one per variant, or the scenario itself if it has none."""
+    base = {k: v for k, v in data.items() if k != "variants"}
+    variants = data.get("variants") or {}
+    if not isinstance(variants, Mapping):
+        raise ConfigError("variants", "must be a mapping of run name -> patch")
+    if not variants:
+        return {str(base.get("name", "run")): base}
+    return {str(k): deep_merge(base, v or {}) for k, v in variants.items()}
+
+
+def load_runs(path: str | Path) -> dict[str, Scenario]:
+    """Load a scenario file and return its validated runs (variants expanded)."""
+    data = load_scenario_mapping(path)
+    return {name: scenario_from_mapping(m) for name, m in expand_variants(data).items()}
