@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import typing
+import types
 from pathlib import Path
 from typing import Any, Literal, Mapping, TypeVar, Union, get_args, get_origin, get_type_hints
 
@@ -58,7 +58,7 @@ def _convert(tp: Any, value: Any, key: str) -> Any:
         if not isinstance(value, Mapping):
             raise ConfigError(key, f"expected a mapping for {tp.__name__}, got {type(value).__name__}")
         return from_mapping(tp, value, key)
-    if origin is Union or (hasattr(typing, "UnionType") and isinstance(tp, getattr(__import__("types"), "UnionType"))):
+    if origin is Union or origin is types.UnionType:
         args = get_args(tp)
         if value is None and type(None) in args:
             return None

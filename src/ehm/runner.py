@@ -84,7 +84,11 @@ class GraphRun:
                  domain_id: int | None = None, extra_node_options: dict | None = None):
         self.name = name
         self.mapping = mapping
-        self.scenario = scenario_from_mapping(mapping)   # validate before starting anything
+        self.scenario = scenario_from_mapping(mapping)
+        # validate everything before starting anything: build the run's core objects once (~0.1 s)
+        from ehm.sim.loop import ClosedLoop
+
+        ClosedLoop(self.scenario)
         self.out = Path(out)
         self.record = record
         self.executor = executor
@@ -128,6 +132,14 @@ class GraphRun:
                 [py, "-m", f"ehm.nodes.{node}", "--ros-args", "--params-file", str(f)],
                 stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True)
             fh.close()
+
+    def started(self) -> bool:
+        """True once the actuation node has started the run (lockstep: the graph was complete)."""
+        log = self.logs.get("actuation")
+        try:
+            return log is not None and b"graph ready" in log.read_bytes()[:65536]
+        except OSError:
+            return False
 
     def progress(self) -> float:
         """Latest sim time [s] reported by the actuation node (0 if none yet)."""
@@ -186,6 +198,9 @@ class GraphRun:
                             print(f"\n[run] node '{node}' died (exit code {code}); see {self.logs[node]}",
                                   file=sys.stderr, flush=True)
                 if "actuation" in finished_codes:
+                    break
+                if res.died and not self.started():
+                    print("[run] a node died before the lockstep started: stopping the run", file=sys.stderr)
                     break
                 now = time.monotonic()
                 if timeout is not None and now - t0 > timeout:

@@ -5,10 +5,25 @@ Used by the offline loop and by the nodes alike, so both compose exactly the sam
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
-from ehm.config import from_mapping, load_yaml
+from ehm.config import ConfigError, from_mapping, load_yaml
 from ehm.sim.scenario import PlantConfig, Scenario, deep_merge, resolve_path
+
+
+@contextlib.contextmanager
+def section(key: str):
+    """Re-raise a ValueError of a core constructor as a ConfigError naming the scenario section."""
+    try:
+        yield
+    except ConfigError as exc:
+        if exc.key.startswith(key):
+            raise
+        raise ConfigError(f"{key}.{exc.key}" if exc.key else key, str(exc).split(": ", 1)[-1]) from exc
+    except ValueError as exc:
+        raise ConfigError(key, str(exc)) from exc
 
 
 def plant_mapping(cfg: PlantConfig) -> dict:

@@ -35,13 +35,17 @@ class ClosedLoop:
 
     def __post_init__(self):
         sc = self.scenario
-        self.plant = build.build_plant(sc.plant)
-        self.kinematics = build.build_kinematics(sc.plant)
+        with build.section("plant"):
+            self.plant = build.build_plant(sc.plant)
+            self.kinematics = build.build_kinematics(sc.plant)
         head, rod = build.cylinder_areas(self.plant)
         self.head_area, self.rod_area = head, rod
-        self.command = CommandLayer(build.build_source(sc, self.kinematics), self.kinematics)
-        self.planning = PlanningLayer(build.build_planner(sc, head, rod), sc.names, sc.command.reference_hold)
-        self.control = ControlLayer(build.build_controller(sc), sc.names)
+        with build.section("command"):
+            self.command = CommandLayer(build.build_source(sc, self.kinematics), self.kinematics)
+        with build.section("planner"):
+            self.planning = PlanningLayer(build.build_planner(sc, head, rod), sc.names, sc.command.reference_hold)
+        with build.section("controller"):
+            self.control = ControlLayer(build.build_controller(sc), sc.names)
         self.schedule = TickSchedule(sc.rates.planner_every, sc.rates.command_every)
         self.period_ns = period_ns_of(sc.rates.control)
         self.dt = self.period_ns / 1e9

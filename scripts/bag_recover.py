@@ -1,0 +1,40 @@
+#!/usr/bin/env python3
+"""Salvage a truncated bag (e.g. a recorder killed with SIGKILL) into a readable one:
+scripts/bag_recover.py <damaged bag dir or .mcap> <new bag dir>
+
+Every complete message up to the tear is kept (the recorder writes 16 KiB chunks, so at most the last
+chunk is lost); prints messages recovered per topic.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("src")
+    ap.add_argument("dst")
+    a = ap.parse_args(argv)
+    from ehm.bag import recover
+
+    src, dst = Path(a.src), Path(a.dst)
+    if (src / "bag").is_dir() and not any(src.glob("*.mcap")):
+        src = src / "bag"
+    try:
+        counts = recover(src, dst)
+    except (FileNotFoundError, FileExistsError) as exc:
+        print(f"[bag_recover] error: {exc}", file=sys.stderr)
+        return 2
+    for topic, n in sorted(counts.items()):
+        print(f"{topic:35s} {n:8d}")
+    print(f"[bag_recover] {sum(counts.values())} messages written to {dst}")
+    return 0 if counts else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,83 @@
+#!/usr/bin/env python3
+"""Replay a recorded bag onto the ROS graph at its recorded timing:
+scripts/replay.py <bag> [--rate 2.0] [--topics /ehm/setpoints /ehm/cmd_vel] [--clock] [--loop]
+
+<bag> is a rosbag2 directory or a run directory holding bag/. Messages are republished as the recorded
+CDR bytes (no re-serialisation) with the recorded QoS-equivalent (reliable, keep-last); /clock is
+only republished with --clock (so nodes with use_sim_time can be driven from a bag). Ctrl-C stops.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("bag")
+    ap.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1.0)")
+    ap.add_argument("--topics", nargs="+", help="only these topics")
+    ap.add_argument("--clock", action="store_true", help="also publish the recorded /clock")
+    ap.add_argument("--loop", action="store_true", help="repeat until Ctrl-C")
+    ap.add_argument("--start-delay", type=float, default=0.5, help="wait for subscribers to match [s]")
+    a = ap.parse_args(argv)
+    if not a.rate > 0:
+        print("[replay] error: --rate must be > 0", file=sys.stderr)
+        return 2
+    from rosbags.highlevel import AnyReader
+
+    from ehm.analysis.bagdata import find_bag
+    from ehm.bag import typestore
+
+    try:
+        bag = find_bag(a.bag)
+    except FileNotFoundError as exc:
+        print(f"[replay] error: {exc}", file=sys.stderr)
+        return 2
+    import rclpy
+
+    from ehm.nodes.common import message_class, qos
+
+    rclpy.init()
+    node = rclpy.create_node("replay")
+    count = 0
+    try:
+        with AnyReader([bag], default_typestore=typestore()) as reader:
+            conns = [c for c in reader.connections
+                     if (a.topics is None or c.topic in a.topics) and (a.clock or c.topic != "/clock")]
+            if not conns:
+                print("[replay] nothing to replay (topic filter?)", file=sys.stderr)
+                return 2
+            pubs = {c.topic: node.create_publisher(message_class(c.msgtype), c.topic, qos()) for c in conns}
+            end = time.monotonic() + a.start_delay
+            while time.monotonic() < end:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            while True:
+                t_bag0, t_wall0 = None, time.monotonic()
+                for conn, t, raw in reader.messages(connections=conns):
+                    if t_bag0 is None:
+                        t_bag0 = t
+                    due = t_wall0 + (t - t_bag0) / 1e9 / a.rate
+                    delay = due - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                    pubs[conn.topic].publish(bytes(raw))
+                    count += 1
+                if not a.loop:
+                    break
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.shutdown()
+    print(f"[replay] published {count} messages from {bag}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

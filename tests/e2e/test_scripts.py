@@ -1,0 +1,111 @@
+"""The user-facing scripts end to end: run.py starts the nodes as separate processes and records; the
+recorded run equals the offline loop; analyze.py writes metrics and figures; replay.py republishes a bag;
+a SIGKILLed recorder neither stops nor disturbs the control loop and bag_recover.py salvages its bag."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ehm.analysis.bagdata import load_run
+from ehm.runner import GraphRun, node_env
+from ehm.sim.loop import run_scenario
+from ehm.sim.scenario import deep_merge, load_scenario_mapping, scenario_from_mapping
+
+pytestmark = [pytest.mark.e2e, pytest.mark.ros]
+ROOT = Path(__file__).resolve().parents[2]
+PY = str(ROOT / ".venv" / "bin" / "python")
+
+
+def _script(*args, timeout=180, **kw):
+    env = node_env()
+    return subprocess.run([PY, *map(str, args)], capture_output=True, text=True, timeout=timeout, env=env,
+                          cwd=kw.get("cwd", "/"))
+
+
+def test_run_analyze_replay(tmp_path):
+    out = tmp_path / "c1"
+    r = _script(ROOT / "scripts" / "run.py", ROOT / "config/scenarios/case1_constrained.yaml", "--duration", "1.5",
+                "--out", out, "--quiet")
+    assert r.returncode == 0, r.stdout + r.stderr
+    rd = load_run(out)
+    m = deep_merge(load_scenario_mapping(ROOT / "config/scenarios/case1_constrained.yaml"), {"duration": 1.5})
+    off = run_scenario(scenario_from_mapping(m))
+    assert np.array_equal(rd.x, off.x) and np.array_equal(rd.p_head, off.p_head)
+
+    a = _script(ROOT / "scripts" / "analyze.py", out, "--out", tmp_path / "ana")
+    assert a.returncode == 0, a.stdout + a.stderr
+    res = json.loads((tmp_path / "ana" / "metrics.json").read_text())
+    assert res["case"] == "constrained" and res["runs"]["c1"]["bound_violations"] == 0
+    assert (tmp_path / "ana" / "fig5_3_constrained_c1.png").stat().st_size > 10_000
+
+    # replay the setpoints at 4x while a subscriber counts them
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    rclpy.init()
+    node = rclpy.create_node("replay_listener")
+    got = []
+    node.create_subscription(JointState, "/ehm/setpoints", got.append, 100)
+    p = subprocess.Popen([PY, str(ROOT / "scripts" / "replay.py"), str(out), "--topics", "/ehm/setpoints",
+                          "--rate", "4"], env=node_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while p.poll() is None and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    finally:
+        if p.poll() is None:
+            p.kill()
+        node.destroy_node()
+        rclpy.shutdown()
+    assert p.returncode == 0, p.stdout.read()
+    assert len(got) == rd.t_cmd.size, (len(got), rd.t_cmd.size)
+    assert [m.position[0] for m in got] == list(rd.xd[:, 0])
+
+
+def test_bad_scenario_is_a_clear_error(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    text = (ROOT / "config/scenarios/case1_constrained.yaml").read_text().replace("v_max: [0.20]", "v_max: [-0.20]")
+    bad.write_text(text)
+    r = _script(ROOT / "scripts" / "run.py", bad, "--out", tmp_path / "x", "--quiet")
+    assert r.returncode == 2
+    assert "v_max" in r.stderr
+
+
+def test_killed_recorder_does_not_stop_control_and_bag_is_recoverable(tmp_path):
+    mapping = deep_merge(load_scenario_mapping(ROOT / "config/scenarios/case1_constrained.yaml"), {"duration": 4.0})
+    g = GraphRun("kill", mapping, tmp_path / "run", record=True, executor="events")
+    g.start()
+    killed_at = None
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            t = g.progress()
+            if killed_at is None and t >= 1.5:
+                os.kill(g.procs["recorder"].pid, signal.SIGKILL)
+                killed_at = t
+            if g.procs["actuation"].poll() is not None:
+                break
+            time.sleep(0.02)
+        assert g.procs["actuation"].returncode == 0, "control loop did not complete"
+        assert g.progress() == pytest.approx(4.0)
+    finally:
+        g.stop()
+    assert killed_at is not None
+    r = _script(ROOT / "scripts" / "bag_recover.py", tmp_path / "run", tmp_path / "recovered")
+    assert r.returncode == 0, r.stdout + r.stderr
+    rd = load_run(tmp_path / "recovered")
+    # everything up to 1 s before the kill is there (killed_at is a lower bound of the sim time at the kill)
+    assert rd.t[-1] >= killed_at - 1.0
+    assert np.all(np.diff(rd.t) > 0)
