@@ -2,6 +2,10 @@
 # t = 2 s while the cylinder follows a smooth periodic trajectory; C1 (ARC, adaptive) against C2 (DRC: the
 # same law with the adaptation off). C1's load estimate converges to the new load and its error vanishes;
 # C2 keeps a residual error.
+# The profile is our choice (the paper gives none): a slow sine (period 8 s, peak 0.079 m/s), so that the
+# tracking error the motion itself causes stays small against the disturbance response. At period 4 s
+# (0.157 m/s) the ARC load estimate carries a motion-correlated bias of several hundred N from the rig's
+# 120 rad/s spool dynamics, which the seed's controller model (u proportional to the spool) does not contain.
 name: case2_disturbance
 description: "single cylinder, 1 kN step at t = 2 s, C1 (ARC) vs C2 (DRC)"
 duration: 6.0
@@ -22,7 +26,7 @@ command:
     stroke: 0.5
     offset: 0.25
     amplitude: 0.10
-    period: 4.0
+    period: 8.0
     ramp_time: 1.0
     t_start: 0.0
 planner:

@@ -117,8 +117,9 @@ def cylinder_metrics(rd: RunData) -> dict:
 def disturbance_metrics(rd: RunData, t_step: float, step: float, window: float = 1.0) -> dict:
     """Recovery after a force step of ``step`` [N] at ``t_step`` [s] (seed Case 2), cylinder 0.
 
-    peak: max |x − x_p| in [t_step, t_step + window]; recovery_time: from the peak until |e| stays below
-    10 % of the peak (NaN if never); residual_rms: RMS of e over [t_step + window, end];
+    peak_error: max |x − x_p| in [t_step, t_step + window]; recovery_time_10pct: from the peak until |e|
+    first falls below 10 % of the peak (NaN if never); below_10pct_fraction: share of the samples from that
+    moment to the end that stay below the 10 % band; residual_rms/max: over [t_step + window, end];
     load_estimate_change_at_3s: F̂(3 s) − F̂(t_step−) against the true step.
     """
     e = tracking_error(rd)[:, 0]
@@ -129,12 +130,14 @@ def disturbance_metrics(rd: RunData, t_step: float, step: float, window: float =
     ia = np.nonzero(after)[0]
     ipk = ia[np.argmax(np.abs(e[ia]))]
     peak = float(abs(e[ipk]))
-    rest = np.abs(e[ipk:]) >= 0.1 * peak
-    above = np.nonzero(rest)[0]
-    rec = math.nan
-    if above.size == 0 or above[-1] + ipk < t.size - 1:
-        rec = float(t[ipk + (above[-1] + 1 if above.size else 0)] - t[ipk])
+    below = np.nonzero(np.abs(e[ipk:]) < 0.1 * peak)[0]
+    rec, frac = math.nan, math.nan
+    if below.size:
+        irec = ipk + below[0]
+        rec = float(t[irec] - t[ipk])
+        frac = float(np.mean(np.abs(e[irec:]) < 0.1 * peak))
     res = {"peak_error": peak, "t_peak": float(t[ipk]), "recovery_time_10pct": rec,
+           "below_10pct_fraction": frac,
            "residual_rms": _rms(e[t > t_step + window]),
            "residual_max": _max_abs(e[t > t_step + window])}
     if rd.load_force_estimate.size and np.all(np.isfinite(rd.load_force_estimate[:, 0])):

@@ -163,3 +163,45 @@ def summary_lines(result: dict) -> list[str]:
         lines.append(f"  [{'PASS' if t['pass'] else 'FAIL'}] {t['target']}: {_fmt(t['value'])} {t['unit']} "
                      f"(target {t['limit']} {t['unit']})")
     return lines
+
+
+def write_markdown(results: dict[str, dict], path: str | Path, title: str = "ehm demo report") -> Path:
+    """A markdown report: per case the metrics table, the targets (PASS/FAIL with numbers) and figures."""
+    path = Path(path)
+    lines = [f"# {title}", "",
+             "Generated from the recorded bags by `scripts/analyze.py` logic; every number below is measured "
+             "on the bags of this run.", ""]
+    for case_name, res in results.items():
+        lines += [f"## {case_name} ({res['case']})", "",
+                  "| run | cylinder | RMS x−x_p [mm] | max x−x_p [mm] | RMS x_p−x_d [mm] | max ẋ_p [m/s] | bound [m/s] |",
+                  "|---|---|---|---|---|---|---|"]
+        for label, m in res["runs"].items():
+            for name, c in m["cylinders"].items():
+                lines.append(f"| {label} ({m['controller']}) | {name} | {_fmt(c['rms_x_minus_xp'], MM)} | "
+                             f"{_fmt(c['max_x_minus_xp'], MM)} | {_fmt(c['rms_xp_minus_xd'], MM)} | "
+                             f"{_fmt(c['max_xp_dot'])} | {_fmt(c['v_max_bound'])} |")
+        extra = []
+        for label, m in res["runs"].items():
+            extra.append(f"- {label}: planner bound violations {m['bound_violations']}"
+                         + (f"; tool path RMS {_fmt(m['tool_path']['rms'], MM)} mm, max "
+                            f"{_fmt(m['tool_path']['max'], MM)} mm" if "tool_path" in m else "")
+                         + (f"; tipping moment {_fmt(m['tipping_moment_min'])} … {_fmt(m['tipping_moment_max'])} N·m "
+                            "(negative = stable)" if "tipping_moment_max" in m else ""))
+            d = m.get("disturbance")
+            if d:
+                extra.append(f"- {label}: after the step: peak {_fmt(d['peak_error'], MM)} mm, recovery to 10 % "
+                             f"{_fmt(d['recovery_time_10pct'])} s, residual RMS {_fmt(d['residual_rms'], MM)} mm"
+                             + (f", load-estimate change by 3 s {_fmt(d['load_estimate_change_at_3s'])} N"
+                                if "load_estimate_change_at_3s" in d else ""))
+        lines += [""] + extra + ["", "Targets:", ""]
+        for t in res["targets"]:
+            lines.append(f"- **{'PASS' if t['pass'] else 'FAIL'}** {t['target']}: {_fmt(t['value'])} {t['unit']} "
+                         f"(target {t['limit']} {t['unit']})")
+        lines.append("")
+        for f in res["figures"]:
+            rel = Path(f).resolve().relative_to(path.parent.resolve()) if Path(f).resolve().is_relative_to(
+                path.parent.resolve()) else Path(f)
+            lines.append(f"![{Path(f).stem}]({rel})")
+        lines.append("")
+    path.write_text("\n".join(lines))
+    return path

@@ -1,0 +1,223 @@
+"""Each node spun alone in-process against a test driver that plays the rest of the lockstep graph:
+outputs equal the core layers' for the same inputs; bad inputs are rejected with the documented fallback."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rclpy
+from ehm_msgs.msg import CylinderTrajectory, HydraulicState, ValveCommand
+from rclpy.executors import SingleThreadedExecutor
+from sensor_msgs.msg import JointState
+
+from ehm.nodes.common import TOPICS, joint_state_msg, measurement_msgs, parameter_overrides, planned_msg, qos
+from ehm.sim import build
+from ehm.sim.layers import CommandLayer, PlanningLayer, tick_time
+from ehm.sim.scenario import deep_merge, load_scenario_mapping, scenario_from_mapping
+from ros_helpers import ros_context, spin_until
+
+pytestmark = pytest.mark.ros
+SCEN = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+PERIOD_NS = 1_000_000
+
+
+def _mapping(duration=0.5):
+    return deep_merge(load_scenario_mapping(SCEN / "case1_constrained.yaml"), {"duration": duration})
+
+
+class Driver:
+    """A test node publishing/collecting on the ehm topics."""
+
+    def __init__(self, ctx):
+        self.node = rclpy.create_node("driver", context=ctx)
+        self.got = {}
+        self.pubs = {}
+
+    def pub(self, topic, msgtype):
+        self.pubs[topic] = self.node.create_publisher(msgtype, topic, qos())
+        return self.pubs[topic]
+
+    def sub(self, topic, msgtype):
+        self.got[topic] = []
+        self.node.create_subscription(msgtype, topic, self.got[topic].append, qos())
+
+
+def _spin_setup(ctx, *nodes):
+    ex = SingleThreadedExecutor(context=ctx)
+    for n in nodes:
+        ex.add_node(n)
+    return ex
+
+
+def _state_msgs(ns, names, meas, plant):
+    head, rod = build.cylinder_areas(plant)
+    return measurement_msgs(ns, names, meas, head, rod)
+
+
+def test_planner_node_matches_core_and_rejects_bad_setpoints():
+    from ehm.nodes.planner import PlannerNode
+
+    mapping = _mapping(0.5)
+    sc = scenario_from_mapping(mapping)
+    plant = build.build_plant(sc.plant)
+    meas = plant.measure()
+    core = PlanningLayer(build.build_planner(sc), sc.names, sc.command.reference_hold)
+    core.reset(meas)
+    with ros_context() as ctx:
+        node = PlannerNode(context=ctx, parameter_overrides=parameter_overrides({"scenario": mapping}))
+        d = Driver(ctx)
+        ps, psp = d.pub(TOPICS["cylinder_states"], JointState), d.pub(TOPICS["setpoints"], JointState)
+        d.sub(TOPICS["planned"], CylinderTrajectory)
+        ex = _spin_setup(ctx, node, d.node)
+        assert spin_until(ex, lambda: node.count_subscribers(TOPICS["setpoints"]) >= 1 and
+                          d.node.count_subscribers(TOPICS["planned"]) >= 1, 10)
+        expected = []
+        for k in range(0, 200, 10):
+            ns, t = k * PERIOD_NS, tick_time(k, PERIOD_NS)
+            if k % 50 == 0:
+                target = 0.05 + 0.001 * k
+                if k == 100:   # bad setpoints: NaN, wrong name, wrong length -> rejected, last target kept
+                    for bad in (joint_state_msg(ns, ["cylinder"], [math.nan]),
+                                joint_state_msg(ns, ["boom"], [0.3]),
+                                joint_state_msg(ns, ["cylinder", "x"], [0.3, 0.3])):
+                        psp.publish(bad)
+                    ok_sp = None
+                else:
+                    ok_sp = joint_state_msg(ns, ["cylinder"], [target], [0.0])
+                    psp.publish(ok_sp)
+                from ehm.command import Setpoint
+
+                if ok_sp is not None:
+                    core.set_setpoint(t, Setpoint(("cylinder",), [target], [0.0]))
+            js, _ = _state_msgs(ns, sc.names, meas, plant)
+            ps.publish(js)
+            expected.append(core.tick(t))
+            n_exp = len(expected)
+            assert spin_until(ex, lambda: len(d.got[TOPICS["planned"]]) >= n_exp, 10), f"no plan for tick {k}"
+        got = d.got[TOPICS["planned"]]
+        assert len(got) == len(expected)
+        for m, e in zip(got, expected):
+            assert list(m.position) == e.position.tolist() and list(m.acceleration) == e.acceleration.tolist()
+            assert list(m.velocity_max) == [0.2]
+        assert node.errors >= 3
+        ex.shutdown()
+        node.destroy_node()
+
+
+def test_controller_node_neutral_on_stale_plan_and_bad_feedback():
+    from ehm.nodes.controller import ControllerNode
+
+    mapping = _mapping(1.0)
+    sc = scenario_from_mapping(mapping)
+    plant = build.build_plant(sc.plant)
+    with ros_context() as ctx:
+        node = ControllerNode(context=ctx, parameter_overrides=parameter_overrides(
+            {"scenario": mapping, "node": {"input_timeout": 0.02, "lockstep_timeout": 0.3}}))
+        d = Driver(ctx)
+        ps, ph = d.pub(TOPICS["cylinder_states"], JointState), d.pub(TOPICS["hydraulics"], HydraulicState)
+        pp = d.pub(TOPICS["planned"], CylinderTrajectory)
+        d.sub(TOPICS["valve_commands"], ValveCommand)
+        ex = _spin_setup(ctx, node, d.node)
+        assert spin_until(ex, lambda: node.count_subscribers(TOPICS["planned"]) >= 1 and
+                          d.node.count_subscribers(TOPICS["valve_commands"]) >= 1, 10)
+        planner = PlanningLayer(build.build_planner(sc), sc.names)
+        meas = plant.measure()
+        planner.reset(meas)
+        from ehm.command import Setpoint
+
+        planner.set_setpoint(0.0, Setpoint(("cylinder",), [0.2], [0.0]))
+        cmds = d.got[TOPICS["valve_commands"]]
+        for k in range(60):
+            ns = k * PERIOD_NS
+            meas = plant.measure()
+            js, hs = _state_msgs(ns, sc.names, meas, plant)
+            if k == 5:
+                js.velocity = [math.nan]                      # bad feedback -> neutral for this tick
+            if k % 10 == 0 and k < 30:                        # the planner goes silent after t = 0.02 s
+                pp.publish(planned_msg(ns, sc.names, planner.tick(tick_time(k, PERIOD_NS))))
+            ps.publish(js)
+            ph.publish(hs)
+            assert spin_until(ex, lambda: len(cmds) >= k + 1, 10), f"no command for tick {k}"
+            plant.step(np.array(cmds[-1].command), 1e-3)
+        u = np.array([c.command[0] for c in cmds])
+        assert u[5] == 0.0 and np.any(u[:5] != 0.0)
+        # last plan at t = 0.02 s; stale once older than 0.02 s -> neutral from t > 0.04 s (tick 41 on)
+        assert np.all(u[41:] == 0.0) and np.any(u[30:40] != 0.0)
+        ex.shutdown()
+        node.destroy_node()
+
+
+def test_actuation_node_rejects_bad_commands_and_goes_neutral_without_commands():
+    from ehm.nodes.actuation import ActuationNode
+
+    mapping = _mapping(0.05)
+    sc = scenario_from_mapping(mapping)
+    with ros_context() as ctx:
+        node = ActuationNode(context=ctx, parameter_overrides=parameter_overrides(
+            {"scenario": mapping, "node": {"wait_for": ["/ehm/cylinder_states:1"], "settle_time": 0.05,
+                                           "lockstep_timeout": 0.2}}))
+        d = Driver(ctx)
+        pc = d.pub(TOPICS["valve_commands"], ValveCommand)
+        d.sub(TOPICS["cylinder_states"], JointState)
+        ex = _spin_setup(ctx, node, d.node)
+        states = d.got[TOPICS["cylinder_states"]]
+        ref = build.build_plant(sc.plant)
+        assert spin_until(ex, lambda: len(states) >= 1, 10)
+        from ehm.nodes.common import valve_msg
+
+        for k in range(50):
+            ns = k * PERIOD_NS
+            if k == 10:
+                msg = valve_msg(ns, ["cylinder"], [math.nan], "spool")          # NaN -> neutral
+            elif k == 11:
+                msg = valve_msg(ns, ["boom"], [0.5], "spool")                 # unknown name -> neutral
+            elif k == 12:
+                msg = valve_msg(ns, ["cylinder"], [0.5], "flow")              # wrong mode -> neutral
+            elif k in (20, 21):
+                msg = None                                                      # nothing: neutral after timeout
+            else:
+                msg = valve_msg(ns, ["cylinder"], [0.3], "spool")
+            if msg is not None:
+                pc.publish(msg)
+            u = 0.3 if (k < 10 or k > 12) and k not in (20, 21) else 0.0
+            ref.step(np.array([u]), 1e-3)
+            assert spin_until(ex, lambda: len(states) >= k + 2, 10), f"no state for tick {k + 1}"
+            assert list(states[-1].position) == [ref.measure().position[0]], f"tick {k + 1}"
+        assert spin_until(ex, lambda: node.done, 5)
+        assert node._errors >= 3
+        ex.shutdown()
+        node.destroy_node()
+
+
+def test_command_node_setpoints_equal_core():
+    from ehm.nodes.command import CommandNode
+
+    mapping = _mapping(0.5)
+    sc = scenario_from_mapping(mapping)
+    plant = build.build_plant(sc.plant)
+    core = CommandLayer(build.build_source(sc))
+    meas = plant.measure()
+    core.reset(meas)
+    with ros_context() as ctx:
+        node = CommandNode(context=ctx, parameter_overrides=parameter_overrides({"scenario": mapping}))
+        d = Driver(ctx)
+        ps = d.pub(TOPICS["cylinder_states"], JointState)
+        d.sub(TOPICS["setpoints"], JointState)
+        ex = _spin_setup(ctx, node, d.node)
+        assert spin_until(ex, lambda: d.node.count_subscribers(TOPICS["cylinder_states"]) >= 1 and
+                          d.node.count_subscribers(TOPICS["setpoints"]) >= 1, 10)
+        sps = d.got[TOPICS["setpoints"]]
+        for k in range(0, 500, 10):
+            js, _ = _state_msgs(k * PERIOD_NS, sc.names, meas, plant)
+            ps.publish(js)
+            if k % 50 == 0:
+                n = k // 50 + 1
+                assert spin_until(ex, lambda: len(sps) >= n, 10)
+                e = core.tick(tick_time(k, PERIOD_NS))
+                assert list(sps[-1].position) == e.position.tolist()
+                assert list(sps[-1].velocity) == e.velocity.tolist()
+        ex.shutdown()
+        node.destroy_node()
