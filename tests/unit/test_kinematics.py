@@ -190,7 +190,9 @@ def test_joint_jacobian_and_its_derivative_match_finite_differences(f):
 # ------------------------------------------------------- unreachable targets
 def _cost(pose, target):
     w = KIN.pitch_weight
-    return (pose.x - target[0]) ** 2 + (pose.z - target[1]) ** 2 + (w * math.remainder(pose.pitch - target[2], 2 * math.pi)) ** 2
+    # reduce each angle first: for |pitch| ~ 1e15 the difference itself would lose the fraction of 2π
+    dp = math.remainder(math.remainder(pose.pitch, 2 * math.pi) - math.remainder(target[2], 2 * math.pi), 2 * math.pi)
+    return (pose.x - target[0]) ** 2 + (pose.z - target[1]) ** 2 + (w * dp) ** 2
 
 
 def _check_flagged(res, target):
