@@ -70,7 +70,15 @@ def build_plant(cfg: PlantConfig):
             raise ValueError("plant.hydraulics: the arm needs a hydraulics file")
         hyd = load_hydraulics_params(resolve_path(cfg.hydraulics), cfg.overrides)
         plant = WorkingArmPlant(hyd, build_arm_dynamics(cfg), force_profile=fp, seed=cfg.seed)
-    x0 = np.asarray(cfg.initial_position, dtype=float)
+    if cfg.initial_pose:
+        from ehm.kinematics import ToolPose
+
+        ik = build_kinematics(cfg).inverse(ToolPose(*cfg.initial_pose))
+        if not ik.reachable:
+            raise ConfigError("plant.initial_pose", f"not reachable: {ik.reason}")
+        x0 = np.asarray(ik.cylinder_positions, dtype=float)
+    else:
+        x0 = np.asarray(cfg.initial_position, dtype=float)
     if x0.size != len(plant.names):
         raise ValueError(f"plant.initial_position needs {len(plant.names)} entries, got {x0.size}")
     plant.reset(x0 if x0.size > 1 else float(x0[0]))

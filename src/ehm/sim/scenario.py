@@ -14,7 +14,8 @@ and from which the offline loop (:mod:`ehm.sim.loop`) builds the same core objec
       hydraulics: null            # arm only: config/machine/wheel_loader_hydraulics.yaml
       overrides: {}               # deep-merged onto the machine file's plant section
       force_profile: []           # external force components (ehm.plant.ForceProfile)
-      initial_position: [0.05]    # cylinder positions at t = 0 [m]
+      initial_position: [0.05]    # cylinder positions at t = 0 [m], or for the arm
+      initial_pose: []            #   the tool pose [x, z, pitch] at t = 0 (through the IK)
       seed: 0                     # sensor-noise RNG seed
     command: {mode: profile, reference_hold: foh, profile: {...}}   # or task: {...} / teleop: {...}
     planner: {v_min: [...], v_max: [...], a_min: [...], a_max: [...], synchronised: false,
@@ -99,7 +100,15 @@ class PlantConfig:
     overrides: dict[str, Any] = field(default_factory=dict)
     force_profile: tuple[dict[str, Any], ...] = ()
     initial_position: tuple[float, ...] = ()
+    initial_pose: tuple[float, ...] = ()
     seed: int = 0
+
+    def validate(self):
+        if bool(self.initial_position) == bool(self.initial_pose):
+            raise ValueError("give exactly one of initial_position (cylinder positions [m]) or "
+                             "initial_pose (arm tool pose [x, z, pitch])")
+        if self.initial_pose and (self.kind != "arm" or len(self.initial_pose) != 3):
+            raise ValueError("initial_pose is [x, z, pitch] and only for the arm")
 
 
 @dataclass(frozen=True)
