@@ -1,7 +1,9 @@
 # Lightweight controller (seed §4.2, eqs 4.15–4.16) for pressure-compensated (upstream compensator)
 # valve sections: v = ẋ_r + kp·(x_r − x) + kv·(ẋ_r − ẋ), Q = v·A (A1 if ẋ_r ≥ 0 else A2) [m³/s].
 lightweight:
-  kp: 7.0      # 1/s (on the simulated arm kp >= 12 limit-cycles with the section dynamics; 7 leaves margin)
+  kp: 2.0      # 1/s. Bounded by the arm's lightly damped hydraulic modes (boom ω_h ≈ 33 rad/s, ζ ≈ 0.06 with
+               # compensated meter-in = a flow source, plus 80 rad/s spools): kp = 5 limit-cycles at ~4.5 Hz after
+               # moves at 4 of 6 probed hold poses, 2.5 at 2, 2.0 at 1 (arm high and far out, (2.4, 1.4) m)
   kv: 0.0      # - (velocity feedback off by default: ẋ on a flow-fed cylinder is noisy/derivative-like)
   cylinders:
     # areas from config/machine/wheel_loader_arm.yaml bores/rods; flow_limit: assumed 40 L/min per

@@ -60,3 +60,80 @@ def test_repeated_runs_give_identical_payloads(tmp_path):
     a, b = _payloads(tmp_path / "a"), _payloads(tmp_path / "b")
     assert len(a) == len(b) > 0
     assert sorted(a) == sorted(b)
+
+
+def test_arm_graph_equals_offline_loop(tmp_path):
+    mapping = _run("arm_square", "C1", 1.6)     # the first leg of the square starts at t = 1 s
+    assert run_inprocess(mapping, tmp_path / "bag", timeout=180)
+    rd = load_run(tmp_path / "bag")
+    off = run_scenario(scenario_from_mapping(mapping))
+    assert np.array_equal(rd.x, off.x) and np.array_equal(rd.p_head, off.p_head)
+    assert np.array_equal(rd.pose_measured[:, :2], off.pose_measured[:, :2])
+    assert rd.tipping_moment.size == rd.t.size and np.all(rd.tipping_moment < 0)   # stands
+
+
+def test_teleop_in_real_time_moves_the_tool_forward():
+    """Realtime mode: the graph on wall-clock timers; a TwistStamped +x on /ehm/cmd_vel moves the tool
+    forward; after the commands stop (teleop timeout) the tool comes to rest at the held desired pose."""
+    import time
+
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, TwistStamped
+
+    from ehm.nodes.common import TOPICS, header, make_executor, qos
+    from ehm.nodes.inprocess import build_graph
+
+    mapping = deep_merge(load_scenario_mapping(SCEN / "teleop.yaml"), {"duration": 600.0})
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        nodes = build_graph(mapping, None, context=ctx)
+        drv = rclpy.create_node("teleop_driver", context=ctx)
+        pub = drv.create_publisher(TwistStamped, TOPICS["cmd_vel"], qos(10))
+        poses, desired = [], []
+        drv.create_subscription(PoseStamped, TOPICS["ee_measured"],
+                                lambda m: poses.append((m.pose.position.x, m.pose.position.z)), qos())
+        drv.create_subscription(PoseStamped, TOPICS["ee_desired"],
+                                lambda m: desired.append((m.pose.position.x, m.pose.position.z)), qos())
+        ex = make_executor("events", context=ctx)
+        for n in [*nodes.values(), drv]:
+            ex.add_node(n)
+
+        def spin_for(seconds, twist=None, until=None):
+            end = time.monotonic() + seconds
+            last = 0.0
+            while time.monotonic() < end and not (until and until()):
+                if twist is not None and time.monotonic() - last > 0.05:
+                    m = TwistStamped(header=header(0))
+                    m.twist.linear.x = twist
+                    pub.publish(m)
+                    last = time.monotonic()
+                ex.spin_once(timeout_sec=0.01)
+
+        spin_for(1.0)
+        assert poses, "no measured pose published"
+        x0, z0 = poses[-1]
+        spin_for(2.0, twist=0.1)                         # 0.1 m/s forward for 2 s of wall time
+        n_stop = len(poses)
+
+        def at_rest():                                   # last 300 samples (0.3 s of plant time) within 0.5 mm
+            if len(poses) < n_stop + 1000:
+                return False
+            xs = np.array(poses[-300:])
+            return bool(np.ptp(xs[:, 0]) < 5e-4 and np.ptp(xs[:, 1]) < 5e-4)
+
+        spin_for(20.0, until=at_rest)
+        rest = at_rest()
+        x1, z1 = poses[-1]
+        xd, zd = desired[-1]
+        ex.shutdown()
+        for n in [*nodes.values(), drv]:
+            n.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+    span = np.ptp(np.array(poses[-300:]), axis=0)
+    assert rest, f"the tool did not come to rest after the teleop timeout (last 0.3 s span {span} m)"
+    # moved clearly forward (at most 0.2 m were commanded; the plant may run behind the wall clock)
+    assert 0.02 < x1 - x0 < 0.25, (x0, x1)
+    assert abs(z1 - z0) < 0.01, (z0, z1)
+    assert abs(x1 - xd) < 3e-3 and abs(z1 - zd) < 3e-3, ((x1, z1), (xd, zd))

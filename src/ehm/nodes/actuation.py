@@ -30,6 +30,11 @@ from ehm.runner import PROGRESS_PREFIX
 from ehm.sim import build
 
 
+#: Most control periods the real-time mode integrates in one timer callback to catch up with the clock
+#: (more would hold one command over a long interval: a loop delay that destabilises the arm).
+MAX_CATCH_UP = 5
+
+
 class ActuationNode(Node):
     def __init__(self, **kwargs):
         super().__init__("actuation", **node_kwargs(**kwargs))
@@ -158,16 +163,31 @@ class ActuationNode(Node):
 
     # -- realtime ---------------------------------------------------------------------------------------
     def _realtime_tick(self) -> None:
+        """Integrate in real time: catch the plant up with the wall clock in whole control periods (a late
+        timer gives several steps, at most ``MAX_CATCH_UP``; beyond that the lost time is skipped and logged)."""
         if self.finished:
             return
-        cmd = self.neutral
-        if self._last_cmd is not None and time.monotonic() - self._last_cmd[1] <= self.setup.options.input_timeout:
-            cmd = self._last_cmd[0]
+        now = time.monotonic()
         if not self.started:
             self.started = True
+            self._t0_wall = now
             self._publish_state()
             return
-        self._advance(cmd)
+        cmd = self.neutral
+        if self._last_cmd is not None and now - self._last_cmd[1] <= self.setup.options.input_timeout:
+            cmd = self._last_cmd[0]
+        due = int((now - self._t0_wall) / self.dt)
+        steps = due - self.k
+        if steps > MAX_CATCH_UP:
+            self.get_logger().warn(f"real time lost: {steps * self.dt * 1e3:.0f} ms behind, skipping",
+                                   throttle_duration_sec=2.0)
+            self._t0_wall += (steps - MAX_CATCH_UP) * self.dt
+            steps = MAX_CATCH_UP
+        for _ in range(max(steps, 0) - 1):
+            self.plant.step(cmd, self.dt)
+            self.k += 1
+        if steps >= 1:
+            self._advance(cmd)
 
 
 def main(argv=None) -> int:

@@ -64,11 +64,14 @@ def build_plant(cfg: PlantConfig):
         plant = ValveControlledCylinder(from_mapping(CylinderPlantParams, plant_mapping(cfg), "plant"),
                                         force_profile=fp, seed=cfg.seed)
     else:
-        from ehm.plant.arm_plant import WorkingArmPlant, load_hydraulics_params
+        from ehm.plant.arm_plant import WorkingArmPlant
+        from ehm.plant.load_sensing import LoadSensingParams
 
         if not cfg.hydraulics:
-            raise ValueError("plant.hydraulics: the arm needs a hydraulics file")
-        hyd = load_hydraulics_params(resolve_path(cfg.hydraulics), cfg.overrides)
+            raise ConfigError("plant.hydraulics", "the arm needs a hydraulics file")
+        data = load_yaml(resolve_path(cfg.hydraulics))
+        hyd = from_mapping(LoadSensingParams, deep_merge(data.get("hydraulics", data), cfg.overrides),
+                           "plant.hydraulics")
         plant = WorkingArmPlant(hyd, build_arm_dynamics(cfg), force_profile=fp, seed=cfg.seed)
     if cfg.initial_pose:
         from ehm.kinematics import ToolPose
@@ -92,8 +95,9 @@ def cylinder_areas(plant) -> tuple[np.ndarray, np.ndarray]:
 
 
 def plant_cylinders(plant):
-    if hasattr(plant, "cylinders"):
-        return tuple(plant.cylinders)
+    """CylinderGeometry of each of the plant's cylinders (signal order)."""
+    if hasattr(plant, "dynamics"):
+        return tuple(plant.dynamics.cylinders)
     return (plant.params.geometry,)
 
 
