@@ -108,7 +108,9 @@ def test_open_loop_drifts_and_lightweight_bounds_the_error():
     e1 = _integrate_flow_plant("lightweight", bias)
     A1 = LW["cylinders"]["boom"]["head_area"]
     assert abs(e3[-1]) > 0.5 * bias / A1 * 4.0
-    assert abs(e3[-1]) > 10 * np.abs(e1[-1000:]).max()
+    # C3 grows as bias·t/A, the lightweight error settles at bias/(A·kp): their ratio after T = 4 s is about
+    # kp·T (8 at the default kp = 2); require half of it
+    assert abs(e3[-1]) > 0.5 * LW["kp"] * 4.0 * np.abs(e1[-1000:]).max()
     assert np.abs(e1[500:]).max() < 2.0 * bias / (min(A1, LW["cylinders"]["boom"]["rod_area"]) * LW["kp"])
     e0 = _integrate_flow_plant("open_loop", 0.0)
     # only the ZOH discretisation error remains: |e| ≤ ½·max|ẍ_r|·dt·t over the first second
