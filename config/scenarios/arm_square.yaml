@@ -16,7 +16,7 @@ plant:
   seed: 0
 command:
   mode: task
-  reference_hold: foh
+  reference_hold: soh
   task:
     interpolation: smooth       # smooth timing per leg: continuous velocity, at rest in the corners
     square: {corner_x: 1.6, corner_z: 0.7, side_x: 0.5, side_z: 0.5, pitch: 1.5, leg_time: 3.0, t_start: 1.0}

@@ -13,7 +13,7 @@ plant:
   seed: 0
 command:
   mode: profile
-  reference_hold: foh          # x_d extrapolated with its ẋ_d between the 20 Hz setpoints
+  reference_hold: soh          # x_d extrapolated with ẋ_d and the ẍ_d of the last two setpoints (ehm.sim.layers)
   profile:
     kind: point_to_point
     stroke: 0.5

@@ -20,7 +20,7 @@ plant:
   seed: 0
 command:
   mode: profile
-  reference_hold: foh
+  reference_hold: soh
   profile:
     kind: sine
     stroke: 0.5

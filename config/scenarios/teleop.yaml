@@ -14,7 +14,7 @@ plant:
   seed: 0
 command:
   mode: teleop
-  reference_hold: foh
+  reference_hold: foh          # not soh: an operator stop would be extrapolated as a deceleration past rest
   teleop:
     max_speed_x: 0.15          # m/s
     max_speed_z: 0.15          # m/s

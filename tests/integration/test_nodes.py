@@ -64,7 +64,7 @@ def test_planner_node_matches_core_and_rejects_bad_setpoints():
     sc = scenario_from_mapping(mapping)
     plant = build.build_plant(sc.plant)
     meas = plant.measure()
-    core = PlanningLayer(build.build_planner(sc), sc.names, sc.command.reference_hold)
+    core = PlanningLayer(build.build_planner(sc), sc.names, sc.command.reference_hold, 1.0 / sc.rates.command)
     core.reset(meas)
     with ros_context() as ctx:
         node = PlannerNode(context=ctx, parameter_overrides=parameter_overrides({"scenario": mapping}))

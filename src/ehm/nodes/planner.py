@@ -35,7 +35,8 @@ class PlannerNode(Node):
             head, rod = build.cylinder_areas(build.build_plant(sc.plant))
         else:
             head = rod = None
-        self.layer = PlanningLayer(build.build_planner(sc, head, rod), self.names, sc.command.reference_hold)
+        self.layer = PlanningLayer(build.build_planner(sc, head, rod), self.names, sc.command.reference_hold,
+                                   1.0 / sc.rates.command)
         from ehm_msgs.msg import CylinderTrajectory
         from sensor_msgs.msg import JointState
 

@@ -7,6 +7,7 @@ loop give identical results. Time of control tick k is :func:`tick_time` (k, per
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,42 +54,65 @@ class CommandLayer:
 class PlanningLayer:
     """Trajectory-planning layer: holds the latest setpoint and steps the planner at the planner ticks.
 
-    Between command ticks the reference is the last setpoint held (``zoh``: x_d constant, ẋ_d = 0) or
-    extrapolated with its velocity (``foh``: x_d + ẋ_d·(t − t_sp), ẋ_d). The published sample of planner
+    Between command ticks the reference is the last setpoint held (``zoh``: x_d constant, ẋ_d = 0),
+    extrapolated with its velocity (``foh``: x_d + ẋ_d·τ, ẋ_d; τ = t − t_sp), or with its velocity and the
+    acceleration estimated from the last two setpoint velocities (``soh``: x_d + ẋ_d·τ + ½·ẍ_d·τ²,
+    ẋ_d + ẍ_d·τ, ẍ_d = Δẋ_d/Δt_sp, fed to the planner as its reference acceleration). With 20 Hz
+    setpoints of an accelerating trajectory, foh leaves a jump of ½·ẍ_d·(50 ms)² at every new setpoint
+    that the planner corrects at its acceleration bound (a 20 Hz ripple on ẋ_p); soh removes it to
+    O(jerk·(50 ms)³). The first setpoint (and any after a gap of more than 2 command periods) uses foh.
+    The published sample of planner
     tick i is the planned state *at* tick i with the acceleration held over [t_i, t_i + T): exactly the
     zero-order-hold trajectory of the planner (eq. 3.2), which the controller propagates in between.
     """
 
-    def __init__(self, planner, names, hold: str = "foh"):
-        if hold not in ("foh", "zoh"):
-            raise ValueError(f"reference_hold must be 'foh' or 'zoh', got {hold!r}")
+    def __init__(self, planner, names, hold: str = "foh", command_period: float | None = None):
+        if hold not in ("foh", "zoh", "soh"):
+            raise ValueError(f"reference_hold must be 'zoh', 'foh' or 'soh', got {hold!r}")
         self.planner = planner
         self.names = tuple(names)
         self.hold = hold
+        self.command_period = command_period
         self._sp_t = None
         self._sp_x = None
         self._sp_v = None
+        self._sp_a = np.zeros(len(self.names))
 
     def reset(self, meas: CylinderMeasurement) -> None:
         self.planner.reset(meas.position, meas.velocity)
         self._sp_t = None
 
     def set_setpoint(self, t: float, setpoint) -> None:
-        self._sp_t = float(t)
+        t = float(t)
+        v = np.asarray(setpoint.velocity, dtype=float)
+        a = np.zeros(len(self.names))
+        if self.hold == "soh" and self._sp_t is not None:
+            gap = t - self._sp_t
+            limit = 2.0 * self.command_period if self.command_period else math.inf
+            if 0.0 < gap <= limit:
+                a = (v - self._sp_v) / gap
+        self._sp_t = t
         self._sp_x = np.asarray(setpoint.position, dtype=float)
-        self._sp_v = np.asarray(setpoint.velocity, dtype=float)
+        self._sp_v = v
+        self._sp_a = a
 
-    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x_d, ẋ_d, ẍ_d) handed to the planner at time ``t`` [s]."""
+        zero = np.zeros(len(self.names))
         if self._sp_t is None:
-            return self.planner.position, np.zeros(len(self.names))
+            return self.planner.position, zero, zero
         if self.hold == "zoh":
-            return self._sp_x, np.zeros(len(self.names))
-        return self._sp_x + self._sp_v * (t - self._sp_t), self._sp_v
+            return self._sp_x, zero, zero
+        tau = t - self._sp_t
+        if self.hold == "foh":
+            return self._sp_x + self._sp_v * tau, self._sp_v, zero
+        a = self._sp_a
+        return self._sp_x + self._sp_v * tau + 0.5 * a * tau * tau, self._sp_v + a * tau, a
 
     def tick(self, t: float) -> PlannedSample:
         x_i, v_i = self.planner.position, self.planner.velocity
-        xd, vd = self.reference(t)
-        nxt = self.planner.step(xd, vd)
+        xd, vd, ad = self.reference(t)
+        nxt = self.planner.step(xd, vd, ad)
         return PlannedSample(x_i, v_i, nxt.acceleration, nxt.velocity_min, nxt.velocity_max,
                              nxt.acceleration_min, nxt.acceleration_max)
 
