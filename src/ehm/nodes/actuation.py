@@ -11,7 +11,8 @@ Realtime (mode ``realtime``): a wall-clock timer at the control rate steps the p
 valid command; a command older than ``node.input_timeout`` [s] → valves neutral.
 
 Bad commands (wrong names/length, NaN/inf, wrong mode) are rejected with a logged error and count as no
-command.
+command. /ehm/estop (std_msgs/Bool) true → valves neutral from the next control period on, whatever the
+controller sends, until false.
 """
 
 from __future__ import annotations
@@ -54,6 +55,10 @@ class ActuationNode(Node):
         self.pub_state = self.create_publisher(JointState, TOPICS["cylinder_states"], qos())
         self.pub_hyd = self.create_publisher(HydraulicState, TOPICS["hydraulics"], qos())
         self.create_subscription(ValveCommand, TOPICS["valve_commands"], self._on_command, qos())
+        from std_msgs.msg import Bool
+
+        self.estop = False
+        self.create_subscription(Bool, TOPICS["estop"], self._on_estop, qos(10))
         self.k = 0
         self.done = False
         self.finished = False
@@ -99,7 +104,17 @@ class ActuationNode(Node):
             self.get_logger().error(f"rejected valve command: {exc}", throttle_duration_sec=1.0)
             return None
 
+    def _on_estop(self, msg) -> None:
+        if bool(msg.data) != self.estop:
+            self.estop = bool(msg.data)
+            if self.estop:
+                self.get_logger().warn(f"e-stop engaged at tick {self.k}: valves neutral")
+            else:
+                self.get_logger().info(f"e-stop released at tick {self.k}")
+
     def _advance(self, command: np.ndarray) -> None:
+        if self.estop:   # belt and braces: neutral from the next control period on, whatever arrives
+            command = self.neutral
         self.plant.step(command, self.dt)
         self.k += 1
         self._publish_state()
@@ -183,6 +198,8 @@ class ActuationNode(Node):
                                    throttle_duration_sec=2.0)
             self._t0_wall += (steps - MAX_CATCH_UP) * self.dt
             steps = MAX_CATCH_UP
+        if self.estop:
+            cmd = self.neutral
         for _ in range(max(steps, 0) - 1):
             self.plant.step(cmd, self.dt)
             self.k += 1

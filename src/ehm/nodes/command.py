@@ -8,7 +8,9 @@ command rate (20 Hz), the desired tool pose on /ehm/end_effector/desired and the
   integrated into a desired tool pose, clipped to the speed limits and the workspace; no command for
   longer than the teleop timeout → hold. NaN/inf twists are rejected with a logged error.
 
-Lockstep: the node acts on the state messages stamped at command ticks.
+/ehm/estop true → hold the measured positions (the source's clock stops); on release the source resumes
+where it stopped (teleop: from the measured pose). Lockstep: the node acts on the state messages stamped
+at command ticks.
 """
 
 from __future__ import annotations
@@ -45,6 +47,12 @@ class CommandNode(Node):
         self.teleop = sc.command.mode == "teleop"
         if self.teleop:
             self.create_subscription(TwistStamped, TOPICS["cmd_vel"], self._on_twist, qos(10))
+        from std_msgs.msg import Bool
+
+        self.estop = False
+        self._last_meas = None
+        self._sim_t = 0.0
+        self.create_subscription(Bool, TOPICS["estop"], self._on_estop, qos(10))
         self.initialised = False
         self.done = False
         self._t0_wall = None
@@ -58,17 +66,28 @@ class CommandNode(Node):
             self._t0_wall = time.monotonic()
         return time.monotonic() - self._t0_wall
 
+    def _on_estop(self, msg):
+        self.estop = bool(msg.data)
+
+    def _estop_transition(self, t: float, meas) -> None:
+        """Pause the setpoint source (hold the measured positions) while engaged; resume on release."""
+        if self.estop and not self.layer.paused:
+            self.layer.pause(t, meas)
+            self.get_logger().warn("e-stop: holding the measured positions")
+        elif not self.estop and self.layer.paused:
+            self.layer.resume(t, meas)
+            self.get_logger().info("e-stop released: command source resumes")
+
     def _on_twist(self, msg):
         vals = (msg.twist.linear.x, msg.twist.linear.z, msg.twist.angular.y)
         if not all(math.isfinite(v) for v in vals):
             self.get_logger().error(f"rejected cmd_vel with non-finite values {vals}", throttle_duration_sec=1.0)
             return
         try:
-            self.layer.source.command(self._now() if not self.setup.lockstep else self._sim_t, *vals)
+            t = self._now() if not self.setup.lockstep else self._sim_t
+            self.layer.source.command(self.layer.source_time(t), *vals)
         except ValueError as exc:
             self.get_logger().error(f"rejected cmd_vel: {exc}", throttle_duration_sec=1.0)
-
-    _sim_t = 0.0
 
     def _on_state(self, msg):
         try:
@@ -83,12 +102,14 @@ class CommandNode(Node):
         if not self.initialised:
             self.layer.reset(meas)
             self.initialised = True
+        self._last_meas = meas
         if not self.setup.lockstep:
             return
         k = ns // self.setup.period_ns
         if self.setup.schedule.is_command_tick(k) and k < self.setup.n_ticks:
             t = tick_time(k, self.setup.period_ns)
             self._sim_t = t
+            self._estop_transition(t, meas)
             self._publish(ns, self.layer.tick(t))
 
     def _publish(self, ns: int, sp) -> None:
@@ -101,7 +122,9 @@ class CommandNode(Node):
     def _realtime_tick(self):
         if not self.initialised:
             return
-        self._publish(self.get_clock().now().nanoseconds, self.layer.tick(self._now()))
+        t = self._now()
+        self._estop_transition(t, self._last_meas)
+        self._publish(self.get_clock().now().nanoseconds, self.layer.tick(t))
 
 
 def main(argv=None) -> int:

@@ -7,7 +7,8 @@ Lockstep: tick k is processed when the state (and hydraulics) stamped t_k and, o
 stamped t_k have arrived; a plan that does not come within ``node.lockstep_timeout`` (wall) is skipped.
 A plan older than ``node.input_timeout`` [s] or invalid feedback → valve neutral and an error log; the
 controller resumes from the next valid inputs (no state jumps: the reference is the planner's, and the
-planner restarts from the measured state).
+planner restarts from the measured state). /ehm/estop true → valve neutral every tick, the controller's
+state frozen; on release it continues from the planner's frozen (measured, resting) reference.
 """
 
 from __future__ import annotations
@@ -48,6 +49,10 @@ class ControllerNode(Node):
         self.create_subscription(JointState, TOPICS["cylinder_states"], self._on_state, qos())
         self.create_subscription(HydraulicState, TOPICS["hydraulics"], self._on_hyd, qos())
         self.create_subscription(CylinderTrajectory, TOPICS["planned"], self._on_plan, qos())
+        from std_msgs.msg import Bool
+
+        self.estop = False
+        self.create_subscription(Bool, TOPICS["estop"], self._on_estop, qos(10))
         self.inputs = TickInputs()
         self.k = 0
         self.initialised = False
@@ -56,6 +61,9 @@ class ControllerNode(Node):
         if self.setup.lockstep:
             self.create_timer(0.02, self._watch)
         self.get_logger().info(f"controller '{self.kind}' ({self.mode} mode) for {self.names}")
+
+    def _on_estop(self, msg):
+        self.estop = bool(msg.data)
 
     def _k(self, msg) -> int:
         return time_to_ns(msg.header.stamp) // self.setup.period_ns
@@ -133,6 +141,9 @@ class ControllerNode(Node):
         if not self.initialised:
             self.layer.reset(meas)
             self.initialised = True
+        if self.estop:   # neutral, controller state (θ̂, integrators) frozen until the release
+            self._publish_neutral(ns)
+            return
         if self.layer.propagator.is_stale(t, self.setup.options.input_timeout):
             self.get_logger().error(f"plan stale at t = {t:.3f} s (age {self.layer.propagator.age(t):.3f} s): "
                                     "valves neutral", throttle_duration_sec=1.0)

@@ -3,7 +3,8 @@ bounds from the scenario's ``planner`` section; each CylinderTrajectory carries 
 
 Activation without a jump: the planner is reset from the first measured state (/ehm/cylinder_states).
 Setpoints with NaN/inf, a wrong length or unknown/missing names are rejected with a logged error; the
-last valid target stays. Lockstep: planner tick k is processed when the state stamped t_k and, on
+last valid target stays. /ehm/estop true → the planner is frozen at the measured state (at rest) and
+publishes that; after the release it plans from there to the next setpoint. Lockstep: planner tick k is processed when the state stamped t_k and, on
 command ticks, the setpoint stamped t_k have arrived (a setpoint missing for ``node.lockstep_timeout``
 wall seconds → the last target is kept).
 """
@@ -43,6 +44,11 @@ class PlannerNode(Node):
         self.pub = self.create_publisher(CylinderTrajectory, TOPICS["planned"], qos())
         self.create_subscription(JointState, TOPICS["cylinder_states"], self._on_state, qos())
         self.create_subscription(JointState, TOPICS["setpoints"], self._on_setpoint, qos())
+        from std_msgs.msg import Bool
+
+        self.estop = False
+        self._latest_state = None
+        self.create_subscription(Bool, TOPICS["estop"], self._on_estop, qos(10))
         self.inputs = TickInputs()
         self.k = 0
         self.initialised = False
@@ -54,6 +60,19 @@ class PlannerNode(Node):
         else:
             self.create_timer(1.0 / sc.rates.planner, self._realtime_tick)
         self.get_logger().info(f"planner for {self.names} at {sc.rates.planner:g} Hz")
+
+    def _on_estop(self, msg):
+        self.estop = bool(msg.data)
+
+    def _plan(self, t: float, js):
+        """The sample of this planner tick: frozen at the measured state while the e-stop is engaged."""
+        if self.estop and js is not None:
+            try:
+                return self.layer.freeze(measurement_from_msgs(self.names, js, None))
+            except ValueError as exc:
+                self.get_logger().error(f"e-stop: cannot freeze at the measured state: {exc}",
+                                        throttle_duration_sec=1.0)
+        return self.layer.tick(t)
 
     def _k(self, msg) -> int:
         return time_to_ns(msg.header.stamp) // self.setup.period_ns
@@ -77,8 +96,10 @@ class PlannerNode(Node):
             if self.setup.schedule.is_planner_tick(k):
                 self.inputs.put("state", k, msg)
                 self._try()
-        elif not self.initialised:
-            self._initialise(msg)
+        else:
+            self._latest_state = msg
+            if not self.initialised:
+                self._initialise(msg)
 
     def _on_setpoint(self, msg):
         sp = self._parse_setpoint(msg)
@@ -114,7 +135,8 @@ class PlannerNode(Node):
             sp = self.inputs.get("setpoint", k)
             if sp is not None:
                 self.layer.set_setpoint(t, sp)
-            self.pub.publish(planned_msg(k * self.setup.period_ns, self.names, self.layer.tick(t)))
+            self.pub.publish(planned_msg(k * self.setup.period_ns, self.names,
+                                         self._plan(t, self.inputs.get("state", k))))
             self.inputs.drop_before(k + 1)
             self.k += self.setup.schedule.planner_every
             self.inputs.start_wait()
@@ -137,7 +159,7 @@ class PlannerNode(Node):
         if self._latest_sp is not None:
             self.layer.set_setpoint(t, self._latest_sp)
             self._latest_sp = None
-        self.pub.publish(planned_msg(ns, self.names, self.layer.tick(t)))
+        self.pub.publish(planned_msg(ns, self.names, self._plan(t, self._latest_state)))
 
 
 def main(argv=None) -> int:

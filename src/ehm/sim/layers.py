@@ -30,19 +30,55 @@ def period_ns_of(rate_hz: float) -> int:
 
 
 class CommandLayer:
-    """Command layer: a setpoint source sampled at the command ticks."""
+    """Command layer: a setpoint source sampled at the command ticks.
+
+    E-stop: :meth:`pause` holds the measured positions (zero velocity) and stops the source's clock;
+    :meth:`resume` restarts it where it stopped (time-based sources continue from the paused point, teleop
+    restarts from the measured pose), so a release causes no jump in the desired trajectory.
+    """
 
     def __init__(self, source, kinematics=None):
         self.source = source
         self.kinematics = kinematics
         self.names = tuple(source.names)
+        self._paused_at: float | None = None
+        self._offset = 0.0
+        self._hold = None
 
     def reset(self, meas: CylinderMeasurement) -> None:
         self.source.reset(meas.position)
 
+    @property
+    def paused(self) -> bool:
+        return self._paused_at is not None
+
+    def pause(self, t: float, meas: CylinderMeasurement) -> None:
+        """Hold at the measured positions from time ``t`` [s] on (idempotent)."""
+        if self._paused_at is None:
+            self._paused_at = float(t)
+        from ehm.command import Setpoint
+
+        self._hold = Setpoint(self.names, meas.position, np.zeros(len(self.names)),
+                              pose=self.measured_pose(meas), message="e-stop: holding")
+
+    def resume(self, t: float, meas: CylinderMeasurement) -> None:
+        """Continue the source from where it was paused (teleop: from the measured pose)."""
+        if self._paused_at is None:
+            return
+        self._offset += float(t) - self._paused_at
+        self._paused_at = None
+        if hasattr(self.source, "command"):   # teleop integrates from the measured pose again
+            self.source.reset(meas.position)
+
+    def source_time(self, t: float) -> float:
+        """The source's own clock at run time ``t`` [s] (run time minus the time spent paused)."""
+        return float(t) - self._offset
+
     def tick(self, t: float):
-        """The Setpoint for command tick at time ``t`` [s]."""
-        return self.source.sample(t)
+        """The Setpoint for command tick at time ``t`` [s] (the hold setpoint while paused)."""
+        if self._paused_at is not None:
+            return self._hold
+        return self.source.sample(self.source_time(t))
 
     def measured_pose(self, meas: CylinderMeasurement):
         """Tool pose by FK of the measured cylinder positions (None for the rig)."""
@@ -108,6 +144,15 @@ class PlanningLayer:
             return self._sp_x + self._sp_v * tau, self._sp_v, zero
         a = self._sp_a
         return self._sp_x + self._sp_v * tau + 0.5 * a * tau * tau, self._sp_v + a * tau, a
+
+    def freeze(self, meas: CylinderMeasurement) -> PlannedSample:
+        """E-stop: put the planner at rest at the measured positions and return that (resting) sample;
+        the last setpoint is dropped, so after the release the planner waits for the next one."""
+        zero = np.zeros(len(self.names))
+        self.planner.reset(meas.position, zero)
+        self._sp_t = None
+        lo, hi, alo, ahi = self.planner.limits
+        return PlannedSample(self.planner.position, zero, zero, lo, hi, alo, ahi)
 
     def tick(self, t: float) -> PlannedSample:
         x_i, v_i = self.planner.position, self.planner.velocity
