@@ -180,7 +180,10 @@ class GraphRun:
                     pass
                 p.wait()
 
-    def run(self, timeout: float | None = None, show_progress: bool = True, drain: float = 1.0) -> RunResult:
+    def run(self, timeout: float | None = None, show_progress: bool = True, drain: float = 1.0,
+            hook=None) -> RunResult:
+        """Start, supervise and stop the graph. ``hook(self, sim_time)`` is called every poll (tests use it
+        to inject faults)."""
         res = RunResult(self.name, self.out / "bag")
         total = self.scenario.duration
         t0 = time.monotonic()
@@ -203,6 +206,8 @@ class GraphRun:
                     print("[run] a node died before the lockstep started: stopping the run", file=sys.stderr)
                     break
                 now = time.monotonic()
+                if hook is not None:
+                    hook(self, self.progress())
                 if timeout is not None and now - t0 > timeout:
                     print(f"\n[run] timeout after {timeout:.0f} s", file=sys.stderr)
                     res.died.append("timeout")

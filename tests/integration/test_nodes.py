@@ -153,7 +153,7 @@ def test_controller_node_neutral_on_stale_plan_and_bad_feedback():
 def test_actuation_node_rejects_bad_commands_and_goes_neutral_without_commands():
     from ehm.nodes.actuation import ActuationNode
 
-    mapping = _mapping(0.05)
+    mapping = _mapping(0.2)
     sc = scenario_from_mapping(mapping)
     with ros_context() as ctx:
         node = ActuationNode(context=ctx, parameter_overrides=parameter_overrides(
@@ -168,7 +168,7 @@ def test_actuation_node_rejects_bad_commands_and_goes_neutral_without_commands()
         assert spin_until(ex, lambda: len(states) >= 1, 10)
         from ehm.nodes.common import valve_msg
 
-        for k in range(50):
+        for k in range(20):
             ns = k * PERIOD_NS
             if k == 10:
                 msg = valve_msg(ns, ["cylinder"], [math.nan], "spool")          # NaN -> neutral
@@ -176,18 +176,21 @@ def test_actuation_node_rejects_bad_commands_and_goes_neutral_without_commands()
                 msg = valve_msg(ns, ["boom"], [0.5], "spool")                 # unknown name -> neutral
             elif k == 12:
                 msg = valve_msg(ns, ["cylinder"], [0.5], "flow")              # wrong mode -> neutral
-            elif k in (20, 21):
-                msg = None                                                      # nothing: neutral after timeout
+            elif k == 13:
+                msg = valve_msg(ns, ["cylinder", "x"], [0.5, 0.5], "spool")   # wrong length -> neutral
             else:
                 msg = valve_msg(ns, ["cylinder"], [0.3], "spool")
-            if msg is not None:
-                pc.publish(msg)
-            u = 0.3 if (k < 10 or k > 12) and k not in (20, 21) else 0.0
-            ref.step(np.array([u]), 1e-3)
+            pc.publish(msg)
+            ref.step(np.array([0.3 if (k < 10 or k > 13) else 0.0]), 1e-3)
             assert spin_until(ex, lambda: len(states) >= k + 2, 10), f"no state for tick {k + 1}"
             assert list(states[-1].position) == [ref.measure().position[0]], f"tick {k + 1}"
-        assert spin_until(ex, lambda: node.done, 5)
-        assert node._errors >= 3
+        # then the controller goes silent: after lockstep_timeout the plant runs on with neutral valves
+        assert spin_until(ex, lambda: node.done, 20)
+        for k in range(20, 200):
+            ref.step(np.array([0.0]), 1e-3)
+        assert list(states[-1].position) == [ref.measure().position[0]]
+        assert len(states) == 201
+        assert node._errors >= 4
         ex.shutdown()
         node.destroy_node()
 

@@ -82,10 +82,12 @@ def load_run(path: str | Path) -> RunData:
         rd.ref_v = np.array([np.asarray(m.reference_velocity)[cidx] for m in ctrl])
         rd.command = np.array([np.asarray(m.command)[cidx] for m in ctrl])
         rd.saturated = np.array([np.asarray(m.saturated, dtype=bool)[cidx] for m in ctrl])
-        rd.parameter_names = tuple(ctrl[0].parameter_names)
+        rd.parameter_names = max((tuple(m.parameter_names) for m in ctrl), key=len)
         p = len(rd.parameter_names)
-        if p:
-            rd.parameter_estimates = np.array([np.asarray(m.parameter_estimates).reshape(n, p)[cidx] for m in ctrl])
+        if p:   # messages without estimates (neutral ticks of a faulted controller) give NaN rows
+            rd.parameter_estimates = np.array([
+                np.asarray(m.parameter_estimates).reshape(n, p)[cidx] if len(m.parameter_estimates) == n * p
+                else np.full((n, p), np.nan) for m in ctrl])
         rd.load_force_estimate = np.array([np.asarray(m.load_force_estimate)[cidx]
                                            if len(m.load_force_estimate) == n else np.full(n, np.nan)
                                            for m in ctrl])

@@ -31,6 +31,8 @@ from ehm.runner import PROGRESS_PREFIX
 from ehm.sim import build
 
 
+#: Ticks advanced per watchdog call (every 20 ms wall) once the controller is presumed dead (lockstep).
+DEAD_BATCH = 50
 #: Most control periods the real-time mode integrates in one timer callback to catch up with the clock
 #: (more would hold one command over a long interval: a loop delay that destabilises the arm).
 MAX_CATCH_UP = 5
@@ -68,6 +70,7 @@ class ActuationNode(Node):
         self._t_wait = time.monotonic()
         self._last_cmd = None          # realtime: (command array, wall time)
         self._errors = 0
+        self._controller_dead = False
         self._progress_every = max(1, int(round(0.5 / self.dt)))
         if self.setup.lockstep:
             self.create_timer(0.02, self._lockstep_watch)
@@ -155,11 +158,17 @@ class ActuationNode(Node):
                 self.exit_code = 3
                 self.done = True
             return
-        if now - self._t_wait > self.setup.options.lockstep_timeout:
-            self.get_logger().error(f"no valve command for tick {self.k} within "
-                                    f"{self.setup.options.lockstep_timeout} s: valves neutral",
-                                    throttle_duration_sec=1.0)
-            self._advance(self.neutral)
+        if now - self._t_wait > self.setup.options.lockstep_timeout or self._controller_dead:
+            if not self._controller_dead:
+                self.get_logger().error(f"no valve command for tick {self.k} within "
+                                        f"{self.setup.options.lockstep_timeout} s: valves neutral; controller "
+                                        "presumed dead, the run goes on without waiting for it")
+            self._controller_dead = True
+            # advance a batch of ticks per watchdog call so a run without controller still finishes
+            for _ in range(DEAD_BATCH):
+                if self.finished:
+                    break
+                self._advance(self.neutral)
 
     def _on_command(self, msg) -> None:
         cmd = self._parse_command(msg)
@@ -174,6 +183,7 @@ class ActuationNode(Node):
             if k > self.k:
                 self.get_logger().error(f"valve command for future tick {k} (now {self.k}) ignored")
             return
+        self._controller_dead = False
         self._advance(self.neutral if cmd is None else cmd)
 
     # -- realtime ---------------------------------------------------------------------------------------

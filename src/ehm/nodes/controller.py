@@ -110,7 +110,9 @@ class ControllerNode(Node):
             if missing and not (force_missing and missing == ["plan"]):
                 return
             if missing:
-                self.get_logger().error(f"no plan for tick {k}: continuing with the last one",
+                self.inputs.dead.add("plan")
+                self.get_logger().error(f"no plan for tick {k} within {self.setup.options.lockstep_timeout} s: "
+                                        "planner presumed dead, not waiting for it again until it is back",
                                         throttle_duration_sec=1.0)
             plan = self.inputs.get("plan", k)
             t = tick_time(k, self.setup.period_ns)
@@ -154,8 +156,15 @@ class ControllerNode(Node):
         self.pub_state.publish(controller_state_msg(ns, self.kind, self.names, ref, out))
 
     def _publish_neutral(self, ns: int):
-        zero = np.zeros(len(self.names))
+        """Neutral valve command, and a ControllerState saying so (reference/errors NaN: none in force)."""
+        from ehm.signals import ControlOutput
+
+        n = len(self.names)
+        zero, nan = np.zeros(n), np.full(n, np.nan)
         self.pub_cmd.publish(valve_msg(ns, self.names, zero, self.mode))
+        out = ControlOutput(command=zero, mode=self.mode, saturated=np.zeros(n, dtype=bool), position_error=nan,
+                            velocity_error=nan, load_force_estimate=nan)
+        self.pub_state.publish(controller_state_msg(ns, self.kind, self.names, Reference(nan, nan, nan), out))
 
     # -- realtime ---------------------------------------------------------------------------------------
     def _realtime_tick(self, js):

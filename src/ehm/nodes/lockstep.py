@@ -17,9 +17,12 @@ class TickInputs:
     def __init__(self):
         self._data: dict[str, dict[int, Any]] = {}
         self._since: float | None = None
+        #: inputs declared missing after a timeout: later ticks do not wait for them again until one arrives
+        self.dead: set[str] = set()
 
     def put(self, key: str, k: int, msg: Any) -> None:
         self._data.setdefault(key, {})[k] = msg
+        self.dead.discard(key)
 
     def get(self, key: str, k: int) -> Any:
         return self._data.get(key, {}).get(k)
@@ -28,7 +31,8 @@ class TickInputs:
         return k in self._data.get(key, {})
 
     def missing(self, k: int, keys: Iterable[str]) -> list[str]:
-        return [key for key in keys if not self.has(key, k)]
+        """Inputs of tick k not yet here (those declared dead are not waited for)."""
+        return [key for key in keys if not self.has(key, k) and key not in self.dead]
 
     def drop_before(self, k: int) -> None:
         """Forget everything stamped before tick k."""

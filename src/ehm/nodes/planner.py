@@ -146,8 +146,10 @@ class PlannerNode(Node):
 
     def _watch(self):
         if self.inputs.waiting_since() > self.setup.options.lockstep_timeout and self.inputs.has("state", self.k):
-            self.get_logger().error(f"no setpoint for tick {self.k}: keeping the last target",
+            self.get_logger().error(f"no setpoint for tick {self.k}: keeping the last target (command node "
+                                    "presumed dead, not waiting for it again until it is back)",
                                     throttle_duration_sec=1.0)
+            self.inputs.dead.add("setpoint")
             self._try(force=True)
 
     # -- realtime ---------------------------------------------------------------------------------------

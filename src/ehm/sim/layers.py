@@ -97,6 +97,8 @@ class PlanningLayer:
     setpoints of an accelerating trajectory, foh leaves a jump of ½·ẍ_d·(50 ms)² at every new setpoint
     that the planner corrects at its acceleration bound (a 20 Hz ripple on ẋ_p); soh removes it to
     O(jerk·(50 ms)³). The first setpoint (and any after a gap of more than 2 command periods) uses foh.
+    A setpoint older than one command period (the command node stopped) is not extrapolated further: the
+    reference rests where the extrapolation reached after one period ("no setpoints → hold").
     The published sample of planner
     tick i is the planned state *at* tick i with the acceleration held over [t_i, t_i + T): exactly the
     zero-order-hold trajectory of the planner (eq. 3.2), which the controller propagates in between.
@@ -140,6 +142,15 @@ class PlanningLayer:
         if self.hold == "zoh":
             return self._sp_x, zero, zero
         tau = t - self._sp_t
+        if self.command_period is not None and tau > self.command_period:
+            # the next setpoint is overdue (command node gone?): hold where the extrapolation got to after one
+            # command period, at rest, instead of running away with the last velocity
+            x, _, _ = self._extrapolate(self.command_period)
+            return x, zero, zero
+        return self._extrapolate(tau)
+
+    def _extrapolate(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        zero = np.zeros(len(self.names))
         if self.hold == "foh":
             return self._sp_x + self._sp_v * tau, self._sp_v, zero
         a = self._sp_a

@@ -1,0 +1,60 @@
+"""Fault injection on the multi-process graph: SIGKILL of each node in turn during a lockstep run. The others
+keep running, the machine goes to its safe state, the run reports which node died and fails, and the bag
+keeps the data."""
+
+from __future__ import annotations
+
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ehm.analysis.bagdata import load_run
+from ehm.runner import GraphRun
+from ehm.sim.scenario import deep_merge, load_scenario_mapping
+
+pytestmark = [pytest.mark.e2e, pytest.mark.ros]
+ROOT = Path(__file__).resolve().parents[2]
+T_KILL, DURATION = 0.8, 2.0     # [s] sim time: case 1 moves at ~0.1 m/s at the kill
+
+
+@pytest.mark.parametrize("victim", ["command", "planner", "controller", "actuation"])
+def test_sigkill_each_node(tmp_path, victim):
+    mapping = deep_merge(load_scenario_mapping(ROOT / "config/scenarios/case1_constrained.yaml"),
+                         {"duration": DURATION})
+    g = GraphRun(victim, mapping, tmp_path / "run", record=True, executor="events",
+                 extra_node_options={n: {"lockstep_timeout": 0.5} for n in ("actuation", "planner", "controller")})
+    killed = {}
+
+    def hook(run, t):
+        if not killed and t >= T_KILL:
+            os.kill(run.procs[victim].pid, signal.SIGKILL)
+            killed["t"] = t
+
+    res = g.run(timeout=120, show_progress=False, hook=hook)
+    assert killed, "the run never reached the kill time"
+    assert victim in res.died and not res.ok              # reported, and the run fails
+    others = [n for n in ("command", "planner", "controller", "actuation", "recorder") if n != victim]
+    for n in others:                                     # nobody else died (stopped cleanly by the runner)
+        assert res.exit_codes[n] in (0, None), (n, res.exit_codes)
+    rd = load_run(tmp_path / "run" / "bag")
+    assert rd.t[-1] >= killed["t"] - 1.0                 # the bag keeps everything up to the kill
+    if victim == "actuation":
+        return                                           # no more time: nothing else to check
+    assert rd.t[-1] == pytest.approx(DURATION)           # the others kept running to the end
+    # the victim's last message in the bag is when it died (the progress line only bounds it from below)
+    t_dead = {"command": rd.t_cmd[-1], "planner": rd.t_plan[-1], "controller": rd.t_ctrl[-1]}[victim]
+    assert t_dead >= killed["t"] - 0.6 and t_dead < DURATION - 0.3
+    if victim == "command":   # planner holds the last target: the cylinder comes to rest and stays
+        assert np.max(np.abs(rd.v[rd.t > t_dead + 0.8, 0])) < 1e-3
+        assert np.max(np.abs(rd.vp[rd.t_plan > t_dead + 0.8, 0])) < 1e-9
+    else:
+        if victim == "planner":   # controller: plan stale 50 ms after the last sample -> valves neutral
+            # (a killed publisher's last sample may reach the controller but not the recorder: + 1 period)
+            cmd_after = rd.command[rd.t_ctrl > t_dead + 0.05 + 0.01 + 1e-3, 0]
+            assert cmd_after.size and np.all(cmd_after == 0.0)
+        # (controller killed: the actuation applies neutral from the first tick without a command)
+        # the rod stops within 50 ms of sim time after the valves close and stays stopped
+        assert np.max(np.abs(rd.v[rd.t > t_dead + 0.05 + 0.05, 0])) < 2e-3
