@@ -29,8 +29,7 @@ def test_keyboard_teleop_through_a_pty(monkeypatch):
     from geometry_msgs.msg import TwistStamped
 
     speeds = load(KeyboardParams, CONFIG, "keyboard")
-    domain = str(100 + os.getpid() % 100)
-    monkeypatch.setenv("ROS_DOMAIN_ID", domain)
+    # the worker's own ROS_DOMAIN_ID (tests/conftest.py) keeps other tests' /ehm/cmd_vel out of this one
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     env = dict(os.environ)
     env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)

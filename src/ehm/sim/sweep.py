@@ -391,8 +391,8 @@ def random_scenario(rng: np.random.Generator, index: int, ranges: Optional[Sweep
     Returns
     -------
     dict
-        Scenario mapping with the extra top-level key ``sweep`` = {"index", "kind"} removed before
-        validation (it is ignored by :func:`scenario_of`).
+        Scenario mapping, plus the bookkeeping key ``sweep`` = {"index", "kind"} (dropped by
+        :func:`scenario_of`, which validates it).
 
     Raises
     ------
