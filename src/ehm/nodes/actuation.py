@@ -44,7 +44,8 @@ class ActuationNode(Node):
         self.setup = node_setup(node_config(self))
         sc = self.setup.scenario
         self.executor_kind = self.setup.options.executor
-        self.plant = build.build_plant(sc.plant)
+        with build.section("plant"):
+            self.plant = build.build_plant(sc.plant)
         self.names = tuple(self.plant.names)
         self.head_area, self.rod_area = build.cylinder_areas(self.plant)
         self.mode = self.plant.command_mode

@@ -35,8 +35,10 @@ class CommandNode(Node):
         sc = self.setup.scenario
         self.executor_kind = self.setup.options.executor
         self.names = tuple(sc.names)
-        kin = build.build_kinematics(sc.plant)
-        self.layer = CommandLayer(build.build_source(sc, kin), kin)
+        with build.section("plant"):
+            kin = build.build_kinematics(sc.plant)
+        with build.section("command"):
+            self.layer = CommandLayer(build.build_source(sc, kin), kin)
         from geometry_msgs.msg import PoseStamped, TwistStamped
         from sensor_msgs.msg import JointState
 

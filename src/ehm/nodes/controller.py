@@ -35,7 +35,8 @@ class ControllerNode(Node):
         self.executor_kind = self.setup.options.executor
         self.names = tuple(sc.names)
         self.kind = sc.controller.kind
-        self.layer = ControlLayer(build.build_controller(sc), self.names)
+        with build.section("controller"):
+            self.layer = ControlLayer(build.build_controller(sc), self.names)
         self.mode = self.layer.controller.mode
         self.dt = self.setup.period_ns / 1e9
         tank = build.plant_mapping(sc.plant).get("valve", {}).get("tank_pressure", 0.0) \

@@ -23,6 +23,8 @@ class TickInputs:
     def put(self, key: str, k: int, msg: Any) -> None:
         self._data.setdefault(key, {})[k] = msg
         self.dead.discard(key)
+        if self._since is None:      # the first tick's wait starts with its first input
+            self._since = time.monotonic()
 
     def get(self, key: str, k: int) -> Any:
         return self._data.get(key, {}).get(k)

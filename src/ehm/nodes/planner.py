@@ -32,12 +32,12 @@ class PlannerNode(Node):
         sc = self.setup.scenario
         self.executor_kind = self.setup.options.executor
         self.names = tuple(sc.names)
-        if sc.planner.pump_flow_max is not None:
-            head, rod = build.cylinder_areas(build.build_plant(sc.plant))
-        else:
-            head = rod = None
-        self.layer = PlanningLayer(build.build_planner(sc, head, rod), self.names, sc.command.reference_hold,
-                                   1.0 / sc.rates.command)
+        with build.section("plant"):
+            plant = build.build_plant(sc.plant)   # for the cylinders' areas and strokes only
+        head, rod = build.cylinder_areas(plant)
+        with build.section("planner"):
+            self.layer = PlanningLayer(build.build_planner(sc, head, rod), self.names, sc.command.reference_hold,
+                                       1.0 / sc.rates.command, build.strokes(plant))
         from ehm_msgs.msg import CylinderTrajectory
         from sensor_msgs.msg import JointState
 
@@ -63,6 +63,12 @@ class PlannerNode(Node):
 
     def _on_estop(self, msg):
         self.estop = bool(msg.data)
+
+    def _set_setpoint(self, t: float, sp) -> None:
+        clipped = self.layer.set_setpoint(t, sp)
+        if clipped:
+            self.errors += 1
+            self.get_logger().error(clipped, throttle_duration_sec=1.0)
 
     def _plan(self, t: float, js):
         """The sample of this planner tick: frozen at the measured state while the e-stop is engaged."""
@@ -131,10 +137,14 @@ class PlannerNode(Node):
                 return
             t = tick_time(k, self.setup.period_ns)
             if not self.initialised and not self._initialise(self.inputs.get("state", k)):
-                return
+                # no valid measured state to start from: publish nothing for this tick, retry on the next
+                self.inputs.drop_before(k + 1)
+                self.k += self.setup.schedule.planner_every
+                self.inputs.start_wait()
+                continue
             sp = self.inputs.get("setpoint", k)
             if sp is not None:
-                self.layer.set_setpoint(t, sp)
+                self._set_setpoint(t, sp)
             self.pub.publish(planned_msg(k * self.setup.period_ns, self.names,
                                          self._plan(t, self.inputs.get("state", k))))
             self.inputs.drop_before(k + 1)
@@ -159,7 +169,7 @@ class PlannerNode(Node):
         ns = self.get_clock().now().nanoseconds
         t = ns / 1e9
         if self._latest_sp is not None:
-            self.layer.set_setpoint(t, self._latest_sp)
+            self._set_setpoint(t, self._latest_sp)
             self._latest_sp = None
         self.pub.publish(planned_msg(ns, self.names, self._plan(t, self._latest_state)))
 

@@ -101,6 +101,11 @@ def plant_cylinders(plant):
     return (plant.params.geometry,)
 
 
+def strokes(plant) -> np.ndarray:
+    """Stroke [m] of each of the plant's cylinders."""
+    return np.array([c.stroke for c in plant_cylinders(plant)])
+
+
 def build_source(sc: Scenario, kinematics=None):
     from ehm.command import make_setpoint_source
 

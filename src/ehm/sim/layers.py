@@ -104,11 +104,14 @@ class PlanningLayer:
     zero-order-hold trajectory of the planner (eq. 3.2), which the controller propagates in between.
     """
 
-    def __init__(self, planner, names, hold: str = "foh", command_period: float | None = None):
+    def __init__(self, planner, names, hold: str = "foh", command_period: float | None = None,
+                 stroke=None):
         if hold not in ("foh", "zoh", "soh"):
             raise ValueError(f"reference_hold must be 'zoh', 'foh' or 'soh', got {hold!r}")
         self.planner = planner
         self.names = tuple(names)
+        #: [0, stroke] per cylinder [m]: setpoints and the extrapolated reference are clipped into it
+        self.stroke = None if stroke is None else np.asarray(stroke, dtype=float)
         self.hold = hold
         self.command_period = command_period
         self._sp_t = None
@@ -120,9 +123,20 @@ class PlanningLayer:
         self.planner.reset(meas.position, meas.velocity)
         self._sp_t = None
 
-    def set_setpoint(self, t: float, setpoint) -> None:
+    def set_setpoint(self, t: float, setpoint) -> str:
+        """Take the setpoint of command tick ``t`` [s]. Positions outside [0, stroke] are clipped into it;
+        the returned string says so ('' if nothing was clipped)."""
         t = float(t)
         v = np.asarray(setpoint.velocity, dtype=float)
+        x = np.asarray(setpoint.position, dtype=float)
+        msg = ""
+        if self.stroke is not None:
+            clipped = np.clip(x, 0.0, self.stroke)
+            if np.any(clipped != x):
+                bad = [f"{n}: {xi:.4g} m" for n, xi, ci in zip(self.names, x, clipped) if xi != ci]
+                msg = f"setpoint outside the stroke clipped to [0, stroke] ({', '.join(bad)})"
+                v = np.where(clipped != x, 0.0, v)
+                x = clipped
         a = np.zeros(len(self.names))
         if self.hold == "soh" and self._sp_t is not None:
             gap = t - self._sp_t
@@ -130,9 +144,10 @@ class PlanningLayer:
             if 0.0 < gap <= limit:
                 a = (v - self._sp_v) / gap
         self._sp_t = t
-        self._sp_x = np.asarray(setpoint.position, dtype=float)
+        self._sp_x = x
         self._sp_v = v
         self._sp_a = a
+        return msg
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(x_d, ẋ_d, ẍ_d) handed to the planner at time ``t`` [s]."""
@@ -147,7 +162,14 @@ class PlanningLayer:
             # command period, at rest, instead of running away with the last velocity
             x, _, _ = self._extrapolate(self.command_period)
             return x, zero, zero
-        return self._extrapolate(tau)
+        x, v, a = self._extrapolate(tau)
+        if self.stroke is not None:   # an extrapolation never leads the planner past an end of the stroke
+            out = (x < 0.0) | (x > self.stroke)
+            if np.any(out):
+                x = np.clip(x, 0.0, self.stroke)
+                v = np.where(out, 0.0, v)
+                a = np.where(out, 0.0, a)
+        return x, v, a
 
     def _extrapolate(self, tau: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         zero = np.zeros(len(self.names))

@@ -44,7 +44,7 @@ class ClosedLoop:
             self.command = CommandLayer(build.build_source(sc, self.kinematics), self.kinematics)
         with build.section("planner"):
             self.planning = PlanningLayer(build.build_planner(sc, head, rod), sc.names, sc.command.reference_hold,
-                                      1.0 / sc.rates.command)
+                                          1.0 / sc.rates.command, build.strokes(self.plant))
         with build.section("controller"):
             self.control = ControlLayer(build.build_controller(sc), sc.names)
         self.schedule = TickSchedule(sc.rates.planner_every, sc.rates.command_every)
