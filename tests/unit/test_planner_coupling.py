@@ -237,3 +237,23 @@ def test_synchronised_set_limits_mid_move_stays_straight_and_bounded():
     u = np.asarray(target) / np.linalg.norm(target)
     assert np.abs(xs - np.outer(xs @ u, u)).max() <= 1e-6
     np.testing.assert_allclose(xs[-1], target, atol=1e-9)
+
+
+def test_bounds_in_force_cover_the_whole_step_when_the_flow_share_shrinks():
+    """Found by the property sweep: when a second axis starts, axis 0's flow share shrinks below its
+    current velocity; the reported bounds of that step must contain the velocity at both of its ends."""
+    from ehm.planning import NonlinearFilterPlanner, PlannerParams
+
+    p = NonlinearFilterPlanner.from_params(PlannerParams(
+        period=0.01, v_min=(-0.1, -0.1), v_max=(0.1, 0.1), a_min=(-1.0, -1.0), a_max=(1.0, 1.0),
+        pump_flow_max=5e-4, head_area=(5e-3, 3e-3), rod_area=(3.4e-3, 2e-3)))
+    p.reset([0.0, 0.0], [0.0, 0.0])
+    shrunk = 0
+    for i in range(300):
+        v_start = p.velocity
+        s = p.step([1.0, 0.0] if i < 100 else [1.0, 1.0])
+        for v in (v_start, s.velocity):
+            assert np.all(v <= s.velocity_max + 1e-12) and np.all(v >= s.velocity_min - 1e-12)
+        shrunk += bool(s.velocity[0] < v_start[0] - 1e-9 and i >= 100)
+        assert 5e-3 * max(s.velocity[0], 0) + 3e-3 * max(s.velocity[1], 0) <= 5e-4 * (1 + 1e-9)
+    assert shrunk > 0, "the scenario must exercise a shrinking share"

@@ -85,10 +85,14 @@ def test_draws_are_valid_and_inside_their_ranges(seed, index, kind):
         base = ControllerConfig(kind=sc.controller.kind).params()["cylinders"]["cylinder"]
         got = sc.controller.params()["cylinders"]["cylinder"]
         keys = (("feedforward_extend", "feedforward_retract") if sc.controller.kind == "pid" else
-                ("head_volume_at_zero", "rod_volume_at_zero", "flow_gain_head", "flow_gain_rod"))
+                ("head_volume_at_zero", "flow_gain_head", "flow_gain_rod"))
         for k in keys:
             assert abs(got[k] / base[k] - 1.0) <= r.mismatch * rel
         if sc.controller.kind != "pid":
+            swept = base["rod_area"] * stroke   # the rod-side dead volume is mismatched, not the swept one
+            assert abs((got["rod_volume_at_zero"] - swept) / (base["rod_volume_at_zero"] - swept) - 1.0) <= \
+                r.mismatch * rel
+            assert got["rod_volume_at_zero"] - got["rod_area"] * stroke > 0.0
             th, lo, hi = got["theta_initial"], got["theta_min"], got["theta_max"]
             assert all(a <= t <= b for t, a, b in zip(th, lo, hi))
             assert 1.0 / (1.0 + r.mismatch) <= th[0] / base["theta_initial"][0] <= 1.0 / (1.0 - r.mismatch)

@@ -467,9 +467,11 @@ class NonlinearFilterPlanner:
                 vlo, vhi = list(v_min), list(v_max)
                 for i in range(n):
                     acc[i] = (new_v[i] - vel[i]) * inv_t
-                    # bounds in force: the flow share granted, inside the cylinder's own bounds
-                    vlo[i] = max(v_min[i], min(0.0, new_v[i]))
-                    vhi[i] = min(v_max[i], max(0.0, new_v[i]))
+                    # bounds in force over the step: the flow share granted for its end, inside the
+                    # cylinder's own bounds, widened to the start velocity when the share shrank below it
+                    # (the velocity then falls linearly to the new share over the step: braking policy)
+                    vlo[i] = max(v_min[i], min(0.0, new_v[i], vel[i]))
+                    vhi[i] = min(v_max[i], max(0.0, new_v[i], vel[i]))
             new_pos = [p + T * v + h * a for p, v, a in zip(pos, vel, acc)]
             new_vel = [v + T * a for v, a in zip(vel, acc)]
         self._pos, self._vel = new_pos, new_vel

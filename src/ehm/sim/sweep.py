@@ -280,11 +280,11 @@ def _cylinder_scenario(rng: np.random.Generator, ctrl: str, r: SweepRanges, dura
                        "initial_position": [x0]})
     m["command"] = {"mode": "profile", "reference_hold": str(rng.choice(["zoh", "foh", "soh"])), "profile": profile}
     m["planner"] = _planner_bounds(rng, 1, r.cylinder_velocity, r.cylinder_acceleration)
-    m["controller"] = {"kind": ctrl, "overrides": _cylinder_controller_mismatch(rng, ctrl, r.mismatch)}
+    m["controller"] = {"kind": ctrl, "overrides": _cylinder_controller_mismatch(rng, ctrl, r.mismatch, stroke)}
     return m
 
 
-def _cylinder_controller_mismatch(rng: np.random.Generator, ctrl: str, rel: float) -> dict:
+def _cylinder_controller_mismatch(rng: np.random.Generator, ctrl: str, rel: float, stroke: float) -> dict:
     from ehm.sim.scenario import ControllerConfig
 
     base = ControllerConfig(kind=ctrl).params()
@@ -302,8 +302,13 @@ def _cylinder_controller_mismatch(rng: np.random.Generator, ctrl: str, rel: floa
     lo, hi = c["theta_min"], c["theta_max"]
     theta = [float(min(max(t, a), b)) for t, a, b in zip(theta, lo, hi)]   # inside Ω_θ (a projection)
     patch = {"theta_initial": theta}
-    for k in ("head_volume_at_zero", "rod_volume_at_zero", "flow_gain_head", "flow_gain_rod"):
+    for k in ("flow_gain_head", "flow_gain_rod"):
         patch[k] = _scale(rng, c[k], rel)
+    # chamber volumes: mismatch the dead volumes, not the swept part (V02 = V_dead,rod + A2·stroke), else
+    # the nominal rod chamber would vanish inside the stroke (a model no one would write down)
+    swept = float(c["rod_area"]) * stroke
+    patch["head_volume_at_zero"] = _scale(rng, c["head_volume_at_zero"], rel)
+    patch["rod_volume_at_zero"] = _scale(rng, float(c["rod_volume_at_zero"]) - swept, rel) + swept
     return {"cylinders": {"cylinder": patch}}
 
 
