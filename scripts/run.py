@@ -31,6 +31,10 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, help="abort a run after this many wall seconds")
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID for the nodes (default: $ROS_DOMAIN_ID or 42)")
     ap.add_argument("--quiet", action="store_true", help="no progress line")
+    ap.add_argument("--best-effort", action="store_true", help="best-effort QoS on the control topics")
+    ap.add_argument("--drop", type=float, default=0.0, metavar="FRACTION",
+                    help="fault injection: drop this fraction of the control-topic messages (realtime mode)")
+    ap.add_argument("--drop-seed", type=int, default=0, help="seed of the message-loss injection")
     ap.add_argument("--single-process", action="store_true",
                     help="run all nodes in this process on one executor (faster; same results)")
     a = ap.parse_args(argv)
@@ -39,7 +43,9 @@ def main(argv=None) -> int:
         results = run_scenario_file(a.scenario, out=a.out, variants=a.variant, record=not a.no_record,
                                     executor=a.executor, timeout=a.timeout, show_progress=not a.quiet,
                                     overrides=overrides, domain_id=a.domain_id,
-                                    single_process=a.single_process)
+                                    single_process=a.single_process,
+                                    node_options={"all": {"best_effort": a.best_effort, "drop_fraction": a.drop,
+                                                          "drop_seed": a.drop_seed}})
     except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"[run] error: {exc}", file=sys.stderr)
         return 2

@@ -105,9 +105,10 @@ class GraphRun:
             if node == "recorder":
                 if not self.record:
                     continue
-                cfg = {"output": str(self.out / "bag")}
+                cfg = {"output": str(self.out / "bag"),
+                       "best_effort": bool(self.extra.get("all", {}).get("best_effort", False))}
             else:
-                opts = {"executor": self.executor, **self.extra.get(node, {})}
+                opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
                 if node == "actuation" and self.scenario.mode == "sim":
                     opts.setdefault("wait_for", wait_for_conditions(self.record))
                 cfg = {"scenario": self.mapping, "node": opts}
@@ -254,7 +255,7 @@ class GraphRun:
         if self.domain_id is not None:
             os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
         ok = run_inprocess(self.mapping, res.bag if self.record else None, self.executor,
-                           timeout=timeout or 3600.0)
+                           timeout=timeout or 3600.0, node_options=self.extra)
         res.wall_time = time.monotonic() - t0
         res.sim_time = self.scenario.duration if ok else 0.0
         res.exit_codes = {"graph": 0 if ok else 1, "actuation": 0 if ok else 1}
@@ -266,7 +267,8 @@ class GraphRun:
 def run_scenario_file(path, out: str | Path | None = None, variants: list[str] | None = None,
                       record: bool = True, executor: str = "events", timeout: float | None = None,
                       show_progress: bool = True, overrides: dict | None = None,
-                      domain_id: int | None = None, single_process: bool = False) -> list[RunResult]:
+                      domain_id: int | None = None, single_process: bool = False,
+                      node_options: dict | None = None) -> list[RunResult]:
     """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>)."""
     from ehm.sim.scenario import deep_merge
 
@@ -284,7 +286,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
     single = len(runs) == 1
     for v in selected:
         g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
-                     domain_id=domain_id)
+                     domain_id=domain_id, extra_node_options=node_options)
         if single_process:
             results.append(g.run_single_process(timeout=timeout))
         else:

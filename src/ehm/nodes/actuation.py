@@ -24,8 +24,8 @@ import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ehm.nodes.common import (TOPICS, finite_array, measurement_msgs, node_config, node_kwargs, ns_to_time, qos,
-                              reorder, run_node, time_to_ns)
+from ehm.nodes.common import (TOPICS, control_publisher, control_subscription, finite_array, measurement_msgs, node_config, node_kwargs,
+                              ns_to_time, qos, reorder, run_node, time_to_ns)
 from ehm.nodes.graph import node_setup
 from ehm.runner import PROGRESS_PREFIX
 from ehm.sim import build
@@ -55,9 +55,9 @@ class ActuationNode(Node):
         from ehm_msgs.msg import HydraulicState, ValveCommand
         from sensor_msgs.msg import JointState
 
-        self.pub_state = self.create_publisher(JointState, TOPICS["cylinder_states"], qos())
-        self.pub_hyd = self.create_publisher(HydraulicState, TOPICS["hydraulics"], qos())
-        self.create_subscription(ValveCommand, TOPICS["valve_commands"], self._on_command, qos())
+        self.pub_state = control_publisher(self, JointState, TOPICS["cylinder_states"], self.setup.options)
+        self.pub_hyd = control_publisher(self, HydraulicState, TOPICS["hydraulics"], self.setup.options)
+        control_subscription(self, ValveCommand, TOPICS["valve_commands"], self._on_command, self.setup.options)
         from std_msgs.msg import Bool
 
         self.estop = False

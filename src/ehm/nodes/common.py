@@ -64,6 +64,43 @@ def qos(depth: int = 100, best_effort: bool = False) -> QoSProfile:
                       reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE)
 
 
+CONTROL_TOPICS = ("/ehm/planned", "/ehm/valve_commands", "/ehm/cylinder_states", "/ehm/hydraulics")
+
+
+class LossyPublisher:
+    """A publisher that drops each message with probability ``drop_fraction`` (seeded): fault injection."""
+
+    def __init__(self, publisher, drop_fraction: float, seed: int):
+        import random
+
+        self._pub = publisher
+        self._p = float(drop_fraction)
+        self._rng = random.Random(seed)
+        self.dropped = 0
+        self.sent = 0
+
+    def publish(self, msg) -> None:
+        if self._p > 0.0 and self._rng.random() < self._p:
+            self.dropped += 1
+            return
+        self.sent += 1
+        self._pub.publish(msg)
+
+
+def control_publisher(node, msgtype, topic: str, options):
+    """Publisher of a control topic with the graph's QoS choice and, if configured, message loss."""
+    pub = node.create_publisher(msgtype, topic, qos(best_effort=options.best_effort))
+    if options.drop_fraction > 0.0:
+        seed = options.drop_seed * 1000 + CONTROL_TOPICS.index(topic)
+        return LossyPublisher(pub, options.drop_fraction, seed)
+    return pub
+
+
+def control_subscription(node, msgtype, topic: str, callback, options):
+    """Subscription of a control topic (best effort when the graph uses it; compatible with reliable)."""
+    return node.create_subscription(msgtype, topic, callback, qos(best_effort=options.best_effort))
+
+
 def message_class(msgtype: str):
     """'pkg/msg/Type' -> the rclpy message class."""
     try:

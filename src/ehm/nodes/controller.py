@@ -18,8 +18,8 @@ import sys
 import numpy as np
 from rclpy.node import Node
 
-from ehm.nodes.common import (TOPICS, controller_state_msg, measurement_from_msgs, node_config, node_kwargs,
-                              planned_from_msg, qos, run_node, time_to_ns, valve_msg)
+from ehm.nodes.common import (TOPICS, control_publisher, control_subscription, controller_state_msg, measurement_from_msgs, node_config,
+                              node_kwargs, planned_from_msg, qos, run_node, time_to_ns, valve_msg)
 from ehm.nodes.graph import node_setup
 from ehm.nodes.lockstep import TickInputs
 from ehm.signals import Reference
@@ -45,11 +45,11 @@ class ControllerNode(Node):
         from ehm_msgs.msg import ControllerState, CylinderTrajectory, HydraulicState, ValveCommand
         from sensor_msgs.msg import JointState
 
-        self.pub_cmd = self.create_publisher(ValveCommand, TOPICS["valve_commands"], qos())
+        self.pub_cmd = control_publisher(self, ValveCommand, TOPICS["valve_commands"], self.setup.options)
         self.pub_state = self.create_publisher(ControllerState, TOPICS["controller_state"], qos())
-        self.create_subscription(JointState, TOPICS["cylinder_states"], self._on_state, qos())
-        self.create_subscription(HydraulicState, TOPICS["hydraulics"], self._on_hyd, qos())
-        self.create_subscription(CylinderTrajectory, TOPICS["planned"], self._on_plan, qos())
+        control_subscription(self, JointState, TOPICS["cylinder_states"], self._on_state, self.setup.options)
+        control_subscription(self, HydraulicState, TOPICS["hydraulics"], self._on_hyd, self.setup.options)
+        control_subscription(self, CylinderTrajectory, TOPICS["planned"], self._on_plan, self.setup.options)
         from std_msgs.msg import Bool
 
         self.estop = False

@@ -24,6 +24,10 @@ class NodeOptions:
     actuation node, "topic:count" = at least count subscribers on topic (lockstep starts when all hold).
     startup_timeout / lockstep_timeout [s wall]: give up waiting for the graph / apply a neutral valve
     command if the controller's command for a tick does not arrive within this time.
+    best_effort: best-effort QoS on the control topics (/ehm/planned, /ehm/valve_commands,
+    /ehm/cylinder_states, /ehm/hydraulics) instead of reliable; all nodes of a graph must agree.
+    drop_fraction / drop_seed: fault injection — each message this node publishes on a control topic is
+    dropped with this probability (seeded); real-time mode only (the lockstep needs every message).
     """
 
     executor: str = "single"
@@ -32,8 +36,13 @@ class NodeOptions:
     startup_timeout: float = 60.0
     lockstep_timeout: float = 2.0
     settle_time: float = 0.5
+    best_effort: bool = False
+    drop_fraction: float = 0.0
+    drop_seed: int = 0
 
     def validate(self):
+        if not 0.0 <= self.drop_fraction < 1.0:
+            raise ValueError(f"drop_fraction must be in [0, 1), got {self.drop_fraction}")
         if self.executor not in ("single", "events"):
             raise ValueError(f"executor must be 'single' or 'events', got {self.executor!r}")
         for name in ("input_timeout", "startup_timeout", "lockstep_timeout"):
@@ -69,5 +78,8 @@ def node_setup(config: Mapping[str, Any]) -> NodeSetup:
         raise ConfigError("scenario", "missing: the node needs the scenario written by scripts/run.py")
     sc = scenario_from_mapping(config["scenario"])
     opts = from_mapping(NodeOptions, config.get("node", {}), "node")
+    if opts.drop_fraction > 0 and sc.mode == "sim":
+        raise ConfigError("node.drop_fraction", "message-loss injection needs mode: realtime (the lockstep "
+                                                "graph waits for every message of a tick)")
     return NodeSetup(sc, opts, period_ns_of(sc.rates.control),
                      TickSchedule(sc.rates.planner_every, sc.rates.command_every))

@@ -16,7 +16,8 @@ from ehm.runner import wait_for_conditions
 
 def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, context=None,
                 node_options: Optional[Mapping[str, Mapping[str, Any]]] = None) -> dict:
-    """Create command, planner, controller, actuation (and a recorder if ``record``) nodes in-process."""
+    """Create command, planner, controller, actuation (and a recorder if ``record``) nodes in-process.
+    ``node_options``: {node name or "all": {option: value}} for the ``node:`` section (see NodeOptions)."""
     from ehm.nodes.actuation import ActuationNode
     from ehm.nodes.command import CommandNode
     from ehm.nodes.controller import ControllerNode
@@ -24,14 +25,15 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     from ehm.nodes.recorder import RecorderNode
 
     extra = dict(node_options or {})
+    common = dict(extra.get("all", {}))
     nodes = {}
     if record is not None:
-        nodes["recorder"] = RecorderNode(context=context,
-                                         parameter_overrides=parameter_overrides({"output": str(record)}))
+        nodes["recorder"] = RecorderNode(context=context, parameter_overrides=parameter_overrides(
+            {"output": str(record), "best_effort": bool(common.get("best_effort", False))}))
     classes = {"command": CommandNode, "planner": PlannerNode, "controller": ControllerNode,
                "actuation": ActuationNode}
     for name, cls in classes.items():
-        opts = dict(extra.get(name, {}))
+        opts = {**common, **extra.get(name, {})}
         if name == "actuation":
             opts.setdefault("wait_for", wait_for_conditions(record is not None))
             opts.setdefault("settle_time", 0.2)
@@ -63,13 +65,14 @@ def spin_graph(nodes: dict, executor: str = "events", context=None, timeout: flo
 
 
 def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str = "events",
-                  timeout: float = 600.0) -> bool:
+                  timeout: float = 600.0, node_options: Optional[Mapping[str, Mapping[str, Any]]] = None) -> bool:
     """Init rclpy, run the graph of one scenario run in this process, shut down. True if it completed."""
     import rclpy
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:
-        return spin_graph(build_graph(mapping, record, context=ctx), executor, context=ctx, timeout=timeout)
+        return spin_graph(build_graph(mapping, record, context=ctx, node_options=node_options), executor,
+                          context=ctx, timeout=timeout)
     finally:
         rclpy.shutdown(context=ctx)

@@ -17,8 +17,8 @@ import numpy as np
 from rclpy.node import Node
 
 from ehm.command import Setpoint
-from ehm.nodes.common import (TOPICS, finite_array, measurement_from_msgs, node_config, node_kwargs,
-                              planned_msg, qos, reorder, run_node, time_to_ns)
+from ehm.nodes.common import (TOPICS, control_publisher, control_subscription, finite_array, measurement_from_msgs, node_config,
+                              node_kwargs, planned_msg, qos, reorder, run_node, time_to_ns)
 from ehm.nodes.graph import node_setup
 from ehm.nodes.lockstep import TickInputs
 from ehm.sim import build
@@ -41,8 +41,8 @@ class PlannerNode(Node):
         from ehm_msgs.msg import CylinderTrajectory
         from sensor_msgs.msg import JointState
 
-        self.pub = self.create_publisher(CylinderTrajectory, TOPICS["planned"], qos())
-        self.create_subscription(JointState, TOPICS["cylinder_states"], self._on_state, qos())
+        self.pub = control_publisher(self, CylinderTrajectory, TOPICS["planned"], self.setup.options)
+        control_subscription(self, JointState, TOPICS["cylinder_states"], self._on_state, self.setup.options)
         self.create_subscription(JointState, TOPICS["setpoints"], self._on_setpoint, qos())
         from std_msgs.msg import Bool
 

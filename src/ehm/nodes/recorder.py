@@ -35,6 +35,7 @@ class RecorderParams:
     chunk_size: int = DEFAULT_CHUNK_SIZE
     compression: str = "zstd"
     queue_depth: int = 1000
+    best_effort: bool = False     # subscribe best effort (needed when the graph publishes best effort)
 
     def validate(self):
         unknown = [t for t in self.topics if t not in TOPIC_TYPES]
@@ -66,7 +67,7 @@ class RecorderNode(Node):
             self.writer.add_topic(topic, msgtype)
             self._subs.append(self.create_subscription(
                 message_class(msgtype), topic, self._callback(topic, msgtype),
-                qos(self.params.queue_depth), raw=True))
+                qos(self.params.queue_depth, best_effort=self.params.best_effort), raw=True))
         self.get_logger().info(f"recording {len(self.params.topics)} topics to {self.params.output}")
 
     def _callback(self, topic: str, msgtype: str):

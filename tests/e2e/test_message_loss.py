@@ -1,0 +1,47 @@
+"""Best-effort QoS with 10 % injected message loss on every control topic (real-time graph, in-process):
+tracking degrades gracefully and stays stable."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ehm.analysis.bagdata import load_run
+from ehm.analysis.metrics import run_metrics
+from ehm.config import ConfigError
+from ehm.nodes.inprocess import run_inprocess
+from ehm.sim.scenario import deep_merge, load_scenario_mapping
+
+pytestmark = [pytest.mark.e2e, pytest.mark.ros]
+SCEN = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+
+
+def _realtime_case1(duration: float) -> dict:
+    return deep_merge(load_scenario_mapping(SCEN / "case1_constrained.yaml"), {"mode": "realtime", "duration": duration})
+
+
+def test_ten_percent_loss_degrades_gracefully(tmp_path):
+    runs = {}
+    for drop in (0.0, 0.1):
+        opts = {"all": {"best_effort": True, "drop_fraction": drop, "drop_seed": 3}}
+        assert run_inprocess(_realtime_case1(4.0), tmp_path / f"d{drop}", node_options=opts, timeout=60)
+        rd = load_run(tmp_path / f"d{drop}")
+        runs[drop] = (rd, run_metrics(rd)["cylinders"]["cylinder"])
+    (rd0, m0), (rd1, m1) = runs[0.0], runs[0.1]
+    # the loss happened: ~10 % fewer states and plans reached the recorder
+    assert 0.8 < rd1.t.size / rd0.t.size < 0.97 and 0.8 < rd1.t_plan.size / rd0.t_plan.size < 0.97
+    # graceful: same order of tracking error, bounded, finite, no oscillation building up
+    assert np.all(np.isfinite(rd1.x)) and np.all(np.isfinite(rd1.command))
+    assert m1["rms_x_minus_xp"] < 3.0 * m0["rms_x_minus_xp"] + 5e-5, (m0, m1)
+    assert m1["max_x_minus_xp"] < 2e-3
+    assert m1["rms_x_minus_xp_last_quarter"] < 3.0 * m0["rms_x_minus_xp_last_quarter"] + 5e-5
+
+
+def test_loss_injection_is_refused_in_lockstep():
+    m = deep_merge(load_scenario_mapping(SCEN / "case1_constrained.yaml"), {"duration": 0.1})
+    with pytest.raises(ConfigError, match="drop_fraction"):
+        from ehm.nodes.graph import node_setup
+
+        node_setup({"scenario": m, "node": {"drop_fraction": 0.1}})
