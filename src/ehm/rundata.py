@@ -6,7 +6,7 @@ Arrays are indexed [sample, cylinder]. Three time bases: control ticks (``t``), 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -68,6 +68,3 @@ class RunData:
             return np.full((len(t), self.n), np.nan)
         idx = np.clip(np.searchsorted(self.t_cmd, t, side="right") - 1, 0, self.t_cmd.size - 1)
         return self.xd[idx]
-
-    def to_npz(self, path) -> None:
-        np.savez_compressed(path, **{f.name: np.asarray(getattr(self, f.name)) for f in fields(self)})

@@ -73,22 +73,29 @@ def _check_point(name: str, p) -> None:
         raise ValueError(f"{name} must be two finite numbers (x, z) [m], got {p!r}")
 
 
+class _PerJoint:
+    """Mixin: a (boom, arm, tilt) dataclass that behaves like the tuple of its three fields."""
+
+    def _items(self) -> tuple:
+        return (self.boom, self.arm, self.tilt)
+
+    def __iter__(self):
+        return iter(self._items())
+
+    def __getitem__(self, i):
+        return self._items()[i]
+
+    def __len__(self) -> int:
+        return 3
+
+
 @dataclass(frozen=True)
-class ArmCylinders:
+class ArmCylinders(_PerJoint):
     """The three working-arm cylinders; behaves like the tuple ``(boom, arm, tilt)``."""
 
     boom: CylinderGeometry
     arm: CylinderGeometry
     tilt: CylinderGeometry
-
-    def __iter__(self):
-        return iter((self.boom, self.arm, self.tilt))
-
-    def __getitem__(self, i):
-        return (self.boom, self.arm, self.tilt)[i]
-
-    def __len__(self) -> int:
-        return 3
 
 
 @dataclass(frozen=True)
@@ -114,21 +121,12 @@ class CylinderMount:
 
 
 @dataclass(frozen=True)
-class ArmMounts:
+class ArmMounts(_PerJoint):
     """The three cylinder mounts, in joint order (boom, arm, tilt)."""
 
     boom: CylinderMount
     arm: CylinderMount
     tilt: CylinderMount
-
-    def __iter__(self):
-        return iter((self.boom, self.arm, self.tilt))
-
-    def __getitem__(self, i):
-        return (self.boom, self.arm, self.tilt)[i]
-
-    def __len__(self) -> int:
-        return 3
 
 
 class CylinderTriangle(typing.NamedTuple):

@@ -24,8 +24,7 @@ from std_msgs.msg import Header
 from ehm.config import ConfigError, from_mapping
 from ehm.rosparams import flatten, unflatten
 from ehm.signals import ControlOutput, CylinderMeasurement, PlannedSample
-
-NS_PER_S = 1_000_000_000
+from ehm.sim.layers import NS_PER_S  # one definition of the tick clock
 
 #: Topic names of DESIGN.md (default namespace /ehm).
 TOPICS = {
@@ -121,14 +120,6 @@ def time_to_ns(t: Time) -> int:
 
 def header(ns: int, frame_id: str = "base_link") -> Header:
     return Header(stamp=ns_to_time(ns), frame_id=frame_id)
-
-
-def period_ns(rate_hz: float) -> int:
-    """Period of ``rate_hz`` as integer nanoseconds (rates must divide 1 s into whole nanoseconds)."""
-    p = NS_PER_S / float(rate_hz)
-    if rate_hz <= 0 or abs(p - round(p)) > 1e-6:
-        raise ValueError(f"rate {rate_hz} Hz must be > 0 and give an integer period in ns")
-    return int(round(p))
 
 
 # --- parameters -----------------------------------------------------------------------------------------
