@@ -10,6 +10,7 @@ mode the same nodes act on wall-clock timers using the latest messages.
 from __future__ import annotations
 
 import importlib
+import math
 import signal
 import sys
 from typing import Any, Mapping, Sequence
@@ -17,8 +18,11 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
+from ehm_msgs.msg import ControllerState, CylinderTrajectory, HydraulicState, ValveCommand
+from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from ehm.config import ConfigError, from_mapping
@@ -168,8 +172,6 @@ def reorder(names_msg: Sequence[str], names: Sequence[str], what: str) -> list[i
 
 
 def joint_state_msg(ns: int, names: Sequence[str], position, velocity=(), effort=()):
-    from sensor_msgs.msg import JointState
-
     return JointState(header=header(ns), name=list(names), position=[float(v) for v in position],
                       velocity=[float(v) for v in velocity], effort=[float(v) for v in effort])
 
@@ -177,8 +179,6 @@ def joint_state_msg(ns: int, names: Sequence[str], position, velocity=(), effort
 def measurement_msgs(ns: int, names: Sequence[str], meas: CylinderMeasurement, head_area, rod_area,
                      tipping_moment: float = 0.0):
     """(JointState, HydraulicState) for a measurement; effort = P_head*A_head - P_rod*A_rod [N]."""
-    from ehm_msgs.msg import HydraulicState
-
     force = meas.head_pressure * np.asarray(head_area) - meas.rod_pressure * np.asarray(rod_area)
     js = joint_state_msg(ns, names, meas.position, meas.velocity, force)
     hs = HydraulicState(header=header(ns), name=list(names),
@@ -211,8 +211,6 @@ def measurement_from_msgs(names: Sequence[str], js, hs, tank_pressure: float = 0
 
 
 def planned_msg(ns: int, names: Sequence[str], s: PlannedSample):
-    from ehm_msgs.msg import CylinderTrajectory
-
     return CylinderTrajectory(
         header=header(ns), name=list(names), position=s.position.tolist(), velocity=s.velocity.tolist(),
         acceleration=s.acceleration.tolist(), velocity_min=s.velocity_min.tolist(),
@@ -229,14 +227,10 @@ def planned_from_msg(names: Sequence[str], msg) -> PlannedSample:
 
 
 def valve_msg(ns: int, names: Sequence[str], command, mode: str):
-    from ehm_msgs.msg import ValveCommand
-
     return ValveCommand(header=header(ns), name=list(names), command=[float(c) for c in command], mode=mode)
 
 
 def controller_state_msg(ns: int, kind: str, names: Sequence[str], ref, out: ControlOutput):
-    from ehm_msgs.msg import ControllerState
-
     est = np.asarray(out.parameter_estimates, dtype=float).reshape(-1)
     load = np.asarray(out.load_force_estimate, dtype=float).reshape(-1)
     return ControllerState(
@@ -253,10 +247,6 @@ def controller_state_msg(ns: int, kind: str, names: Sequence[str], ref, out: Con
 
 def pose_msg(ns: int, x: float, z: float, pitch: float):
     """PoseStamped in base_link for a planar tool pose (x, z [m], pitch about +y [rad])."""
-    import math
-
-    from geometry_msgs.msg import PoseStamped
-
     m = PoseStamped(header=header(ns))
     m.pose.position.x, m.pose.position.y, m.pose.position.z = float(x), 0.0, float(z)
     m.pose.orientation.w = math.cos(pitch / 2.0)
