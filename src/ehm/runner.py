@@ -213,11 +213,12 @@ class GraphRun:
                     print(f"\n[run] timeout after {timeout:.0f} s", file=sys.stderr)
                     res.died.append("timeout")
                     break
-                if show_progress and now - last_print > 0.5:
+                tty = sys.stdout.isatty()
+                if show_progress and now - last_print > (0.5 if tty else 5.0):
                     last_print = now
                     t = self.progress()
-                    print(f"\r[run] {self.name}: sim time {t:7.2f} / {total:.2f} s "
-                          f"({now - t0:6.1f} s wall)", end="", flush=True)
+                    line = f"[run] {self.name}: sim time {t:7.2f} / {total:.2f} s ({now - t0:6.1f} s wall)"
+                    print(f"\r{line}" if tty else line, end="" if tty else "\n", flush=True)
                 time.sleep(0.05)
             if finished_codes.get("actuation", 1) == 0:
                 time.sleep(drain)   # let the recorder write the last messages

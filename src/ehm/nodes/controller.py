@@ -148,8 +148,11 @@ class ControllerNode(Node):
             self._publish_neutral(ns)
             return
         if self.layer.propagator.is_stale(t, self.setup.options.input_timeout):
-            self.get_logger().error(f"plan stale at t = {t:.3f} s (age {self.layer.propagator.age(t):.3f} s): "
-                                    "valves neutral", throttle_duration_sec=1.0)
+            if self.layer.propagator.sample is None:
+                self.get_logger().info("waiting for the first plan: valves neutral", once=True)
+            else:
+                self.get_logger().error(f"plan stale at t = {t:.3f} s (age {self.layer.propagator.age(t):.3f} s):"
+                                        " valves neutral", throttle_duration_sec=1.0)
             self._publish_neutral(ns)
             return
         ref, out = self.layer.tick(t, meas, self.dt)
