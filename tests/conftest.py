@@ -26,3 +26,11 @@ if "EHM_TEST_DOMAIN_FIXED" not in os.environ:
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+# Hypothesis: random exploration on developer machines; a fixed example sequence on CI (CI=true), so a
+# CI run is reproducible. Either way every property test keeps its own example budget.
+from hypothesis import settings as _hyp_settings  # noqa: E402
+
+_hyp_settings.register_profile("ci", derandomize=True, print_blob=True)
+_hyp_settings.register_profile("dev", print_blob=True)
+_hyp_settings.load_profile("ci" if os.environ.get("CI", "").lower() in ("1", "true", "yes") else "dev")

@@ -206,7 +206,9 @@ def test_dynamic_tipping_moment_is_gravity_moment_minus_angular_momentum_rate(q,
     def H(t):
         return _angular_momentum(q + qd * t + 0.5 * qdd * t * t, qd + qdd * t)
     dH = (H(h) - H(-h)) / (2 * h)
-    assert DYN.tipping_moment(q, qd, qdd) == pytest.approx(DYN.tipping_moment(q) - dH, abs=1e-3)
+    # the oracle nests two central differences (velocities inside H, then dH/dt): its round-off is
+    # ~1e-3 N·m on moments of ~7 kN·m, hence the relative term (hypothesis found 1.1e-3 at 6.6 kN·m)
+    assert DYN.tipping_moment(q, qd, qdd) == pytest.approx(DYN.tipping_moment(q) - dH, abs=1e-3, rel=1e-6)
 
 
 # -------------------------------------------------------------- bad input
