@@ -10,6 +10,8 @@ target exit 1).
 
 from __future__ import annotations
 
+import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
+
 import argparse
 import sys
 from pathlib import Path

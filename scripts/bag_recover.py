@@ -8,6 +8,8 @@ chunk is lost); prints messages recovered per topic.
 
 from __future__ import annotations
 
+import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
+
 import argparse
 import sys
 from pathlib import Path

@@ -19,6 +19,8 @@ Usage: .venv/bin/python scripts/bench_control.py [--quick] [--tune-pid]
 
 from __future__ import annotations
 
+import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
+
 import argparse
 import itertools
 import math

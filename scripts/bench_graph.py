@@ -10,6 +10,8 @@ the actuation node's log, so process start-up is excluded; the start-up is repor
 
 from __future__ import annotations
 
+import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
+
 import argparse
 import re
 import sys

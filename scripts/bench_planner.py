@@ -14,6 +14,8 @@ ruckig is a benchmark/test dependency only.
 
 from __future__ import annotations
 
+import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
+
 import argparse
 import math
 import time

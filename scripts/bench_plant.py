@@ -12,6 +12,8 @@ Targets (lead): >= 100x real time for the cylinder, >= 30x for the arm.
 
 from __future__ import annotations
 
+import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
+
 import argparse
 import dataclasses
 import math

@@ -9,6 +9,8 @@ only republished with --clock (so nodes with use_sim_time can be driven from a b
 
 from __future__ import annotations
 
+import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
+
 import argparse
 import sys
 import time

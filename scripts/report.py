@@ -4,6 +4,8 @@ scripts/report.py [case1] [case2] [arm]"""
 
 from __future__ import annotations
 
+import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
+
 import sys
 from pathlib import Path
 

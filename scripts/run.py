@@ -8,6 +8,8 @@ node parameters and logs sit next to them. Exit code: 0 if every run completed a
 
 from __future__ import annotations
 
+import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
+
 import argparse
 import os
 import sys

@@ -13,6 +13,8 @@ Reproduce one scenario: ehm.sim.sweep.run_one(seed, index).
 
 from __future__ import annotations
 
+import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
+
 import argparse
 import json
 import math

@@ -19,6 +19,8 @@ config is invalid.
 
 from __future__ import annotations
 
+import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
+
 import argparse
 import os
 import select
