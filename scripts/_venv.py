@@ -1,8 +1,9 @@
 """Make every script run with the workspace's .venv, whatever `python3` the shell finds.
 
-Imported first by the scripts in this directory: if the interpreter is not the repository's
-.venv/bin/python (and that exists), the script is re-executed with it, so `scripts/run.py …` works
-without `source scripts/env.sh`. If the venv is missing, it says how to create it.
+Imported first by the scripts in this directory: it applies the safe ROS defaults of scripts/env.sh
+where unset (domain 42, discovery on this host), and if the interpreter is not the repository's
+.venv/bin/python (and that exists), re-executes the script with it, so `scripts/run.py …` works without
+`source scripts/env.sh`. If the venv is missing, it says how to create it.
 """
 
 from __future__ import annotations
@@ -15,7 +16,14 @@ ROOT = Path(__file__).resolve().parents[1]
 VENV_PYTHON = ROOT / ".venv" / "bin" / "python"
 
 
+#: The same safe ROS defaults as scripts/env.sh (kept only where the shell has not set them).
+ROS_DEFAULTS = {"ROS_DOMAIN_ID": "42", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp"}
+
+
 def ensure() -> None:
+    for k, v in ROS_DEFAULTS.items():
+        os.environ.setdefault(k, v)
     if Path(sys.prefix).resolve() == (ROOT / ".venv").resolve():
         return
     if not VENV_PYTHON.exists():
