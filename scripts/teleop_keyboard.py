@@ -35,6 +35,8 @@ from ehm.command.keyboard import HELP, KeyboardParams, KeyboardPublisherParams, 
 from ehm.config import CONFIG_DIR, ConfigError, load
 
 DEFAULT_CONFIG = CONFIG_DIR / "teleop_keyboard.yaml"
+#: Longest wait [s] for the subscribers to acknowledge the final zero twist on exit.
+STOP_ACK_TIMEOUT = 1.0
 #: Longest wait for a key when repeating is off [s] (keeps Ctrl-C/rclpy shutdown responsive).
 IDLE_POLL = 0.1
 
@@ -118,7 +120,10 @@ def main(argv=None) -> int:
         keys.press("\x03")
     finally:
         if rclpy.ok():
-            publish()  # zero twist on exit
+            publish()  # zero twist on exit, and make sure it leaves before the node goes away
+            from rclpy.duration import Duration
+
+            pub.wait_for_all_acked(Duration(seconds=STOP_ACK_TIMEOUT))
         _out("\nteleop_keyboard: quit\n")
         termios.tcsetattr(fd, termios.TCSADRAIN, saved)
         node.destroy_node()

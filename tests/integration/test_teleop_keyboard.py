@@ -50,8 +50,9 @@ def test_keyboard_teleop_through_a_pty(monkeypatch):
         executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
         executor.add_node(node)
 
-        def pump(until, timeout=WAIT):
-            """Spin and drain the pty until ``until()`` is true; fail after ``timeout`` s."""
+        def pump(until, timeout=WAIT, exited_ok=False):
+            """Spin and drain the pty until ``until()`` is true; fail after ``timeout`` s, or as soon as the
+            script has exited unless ``exited_ok`` (its last messages may still be on their way)."""
             end = time.monotonic() + timeout
             while time.monotonic() < end:
                 executor.spin_once(timeout_sec=0.02)
@@ -62,7 +63,15 @@ def test_keyboard_teleop_through_a_pty(monkeypatch):
                         break
                 if until():
                     return
-                assert proc.poll() is None or until(), f"script exited early: {output.decode(errors='replace')}"
+                if not exited_ok and proc.poll() is not None and not until():
+                    time.sleep(0.2)
+                    while select.select([master], [], [], 0)[0]:
+                        try:
+                            output.extend(os.read(master, 4096))
+                        except OSError:
+                            break
+                    raise AssertionError(f"script exited early (code {proc.returncode}): "
+                                         f"{output.decode(errors='replace')}")
             raise AssertionError(f"timed out; script output so far:\n{output.decode(errors='replace')}")
 
         def latest():
@@ -102,7 +111,7 @@ def test_keyboard_teleop_through_a_pty(monkeypatch):
         os.write(master, b"\x03")                                          # Ctrl-C: quit
         pump(lambda: proc.poll() is not None)
         assert proc.returncode == 0, output.decode(errors="replace")
-        pump(twist_is(0.0, 0.0, 0.0), timeout=5.0)                         # last message: stop
+        pump(twist_is(0.0, 0.0, 0.0), timeout=5.0, exited_ok=True)         # last message: stop
         modes_after = termios.tcgetattr(slave)
         assert modes_after == modes_before                                 # terminal restored
     finally:
