@@ -84,17 +84,24 @@ def test_step1_identity_z2dot(vals):
     assert z2dot == pytest.approx(rhs, rel=1e-9, abs=1e-9 * (abs(z2dot) + 1.0))
 
 
-def _fd_along(p, m, theta_hat, theta, s, t, u, h=1e-7):
-    """Central difference d/dt of (F_hd, F_h) along the true flow with θ̂ frozen."""
+def _fd_along(p, m, theta_hat, theta, s, t, u, h=1e-6):
+    """d/dt of (F_hd, F_h) along the true flow with θ̂ frozen: central differences at h and h/2 combined
+    by Richardson extrapolation (error O(h⁴)). A plain central difference at h = 1e-7 erred by 2e-4
+    relative where the tanh friction term is steep (ẋ = −0.014 m/s, found by hypothesis)."""
     d = true_derivs(theta, s, u)
-    vals = []
-    for sign in (+1, -1):
-        tt = t + sign * h
-        ss = tuple(si + sign * h * di for si, di in zip(s, d))
-        xr, vr, ar, _ = ref(tt)
-        T = arc_terms(p, m, theta_hat, [0.0] * 6, *ss, xr, vr, ar, PS, PR)
-        vals.append((T.F_hd, T.F_h))
-    return ((vals[0][0] - vals[1][0]) / (2 * h), (vals[0][1] - vals[1][1]) / (2 * h))
+
+    def central(hh):
+        vals = []
+        for sign in (+1, -1):
+            tt = t + sign * hh
+            ss = tuple(si + sign * hh * di for si, di in zip(s, d))
+            xr, vr, ar, _ = ref(tt)
+            T = arc_terms(p, m, theta_hat, [0.0] * 6, *ss, xr, vr, ar, PS, PR)
+            vals.append((T.F_hd, T.F_h))
+        return np.array([(vals[0][0] - vals[1][0]) / (2 * hh), (vals[0][1] - vals[1][1]) / (2 * hh)])
+
+    d1, d2 = central(h), central(0.5 * h)
+    return tuple((4.0 * d2 - d1) / 3.0)
 
 
 @settings(deadline=None, max_examples=40)
