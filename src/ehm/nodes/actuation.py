@@ -32,7 +32,7 @@ from ehm.sim import build
 
 
 #: Ticks advanced per watchdog call (every 20 ms wall) once the controller is presumed dead (lockstep).
-DEAD_BATCH = 50
+DEAD_BATCH = 10
 #: Most control periods the real-time mode integrates in one timer callback to catch up with the clock
 #: (more would hold one command over a long interval: a loop delay that destabilises the arm).
 MAX_CATCH_UP = 5

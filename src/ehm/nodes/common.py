@@ -61,8 +61,9 @@ TOPIC_TYPES = {
 }
 
 
-def qos(depth: int = 100, best_effort: bool = False) -> QoSProfile:
-    """Keep-last QoS used on the ehm topics (reliable by default; deep enough for a lagging recorder)."""
+def qos(depth: int = 1000, best_effort: bool = False) -> QoSProfile:
+    """Keep-last QoS used on the ehm topics (reliable by default). Deep (1 s at 1 kHz) so that a subscriber
+    lagging behind a burst (a recorder, or a run advancing without its controller) loses nothing."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE)
 
