@@ -75,6 +75,10 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        from rclpy.duration import Duration
+
+        for pub in locals().get("pubs", {}).values():   # let the last messages leave before the node goes
+            pub.wait_for_all_acked(Duration(seconds=1.0))
         node.destroy_node()
         rclpy.shutdown()
     print(f"[replay] published {count} messages from {bag}")

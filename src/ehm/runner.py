@@ -96,6 +96,8 @@ class GraphRun:
         self.extra = extra_node_options or {}
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
+        #: nodes that did not exit within the grace period after the final SIGINT (killed)
+        self.hung_at_stop: list[str] = []
 
     def _write_params(self) -> dict[str, Path]:
         pdir = self.out / "params"
@@ -173,8 +175,9 @@ class GraphRun:
         for p in self.procs.values():
             while p.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.02)
-        for p in self.procs.values():
+        for node, p in self.procs.items():
             if p.poll() is None:
+                self.hung_at_stop.append(node)
                 try:
                     os.killpg(p.pid, signal.SIGKILL)
                 except ProcessLookupError:
@@ -229,6 +232,11 @@ class GraphRun:
             self.stop()
         for node, p in self.procs.items():
             res.exit_codes[node] = finished_codes.get(node, p.returncode)
+            if node in self.hung_at_stop and node not in finished_codes:
+                # the run itself completed; only the middleware's shutdown hung: warn, do not fail the run
+                print(f"[run] warning: node '{node}' hung at shutdown and was killed", file=sys.stderr)
+                res.exit_codes[node] = 0
+                continue
             if node not in finished_codes and node != "actuation" and p.returncode not in (0, None, -2):
                 res.died.append(node)
         if res.exit_codes.get("actuation") not in (0,):

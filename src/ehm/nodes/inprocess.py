@@ -42,7 +42,7 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     return nodes
 
 
-def spin_graph(nodes: dict, executor: str = "events", context=None, timeout: float = 600.0) -> bool:
+def spin_graph(nodes: dict, executor: str = "single", context=None, timeout: float = 600.0) -> bool:
     """Spin all nodes until the actuation node is done; returns False on timeout."""
     ex = make_executor(executor, context=context)
     for n in nodes.values():
@@ -58,13 +58,17 @@ def spin_graph(nodes: dict, executor: str = "events", context=None, timeout: flo
     finally:
         if "recorder" in nodes:
             nodes["recorder"].close()
+        # take the nodes off the executor before destroying them: destroying a node while an
+        # EventsExecutor still listens on it was seen to dead-lock inside Fast DDS (set_listener)
+        for n in nodes.values():
+            ex.remove_node(n)
         ex.shutdown(timeout_sec=1.0)
         for n in nodes.values():
             n.destroy_node()
     return ok
 
 
-def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str = "events",
+def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str = "single",
                   timeout: float = 600.0, node_options: Optional[Mapping[str, Mapping[str, Any]]] = None) -> bool:
     """Init rclpy, run the graph of one scenario run in this process, shut down. True if it completed."""
     import rclpy
