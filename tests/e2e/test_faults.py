@@ -60,6 +60,7 @@ def test_sigkill_each_node(tmp_path, victim):
             t_neutral = tc[nonzero[-1] + 1] if nonzero.size else tc[0]
             assert nonzero.size < u.size, "the valves never went neutral"
             assert t_neutral - t_dead <= 0.05 + 0.05, (t_dead, t_neutral)
+            t_dead = t_neutral - 0.05     # from here on: the valves are neutral 50 ms after the death
         # (controller killed: the actuation applies neutral from the first tick without a command)
         # the rod stops within 50 ms of sim time after the valves close and stays stopped
         assert np.max(np.abs(rd.v[rd.t > t_dead + 0.05 + 0.05, 0])) < 2e-3

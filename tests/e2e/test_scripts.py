@@ -39,6 +39,7 @@ def test_run_analyze_replay(tmp_path):
     rd = load_run(out)
     m = deep_merge(load_scenario_mapping(ROOT / "config/scenarios/case1_constrained.yaml"), {"duration": 1.5})
     off = run_scenario(scenario_from_mapping(m))
+    assert rd.t.size == off.t.size, (rd.t.size, off.t.size)
     assert np.array_equal(rd.x, off.x) and np.array_equal(rd.p_head, off.p_head)
 
     a = _script(ROOT / "scripts" / "analyze.py", out, "--out", tmp_path / "ana")

@@ -31,6 +31,8 @@ from ehm.runner import PROGRESS_PREFIX
 from ehm.sim import build
 
 
+#: Longest wait [s] at the end of a run for the subscribers to acknowledge the last messages.
+END_ACK_TIMEOUT = 5.0
 #: Ticks advanced per watchdog call (every 20 ms wall) once the controller is presumed dead (lockstep).
 DEAD_BATCH = 10
 #: Most control periods the real-time mode integrates in one timer callback to catch up with the clock
@@ -131,6 +133,12 @@ class ActuationNode(Node):
             self._linger = self.create_timer(self.setup.options.settle_time, self._end)
 
     def _end(self) -> None:
+        """After the last tick: wait (bounded) until every subscriber, the recorder in particular, has
+        acknowledged what this node published, then let the process end."""
+        from rclpy.duration import Duration
+
+        for pub in (self.pub_clock, self.pub_state, self.pub_hyd):
+            getattr(pub, "_pub", pub).wait_for_all_acked(Duration(seconds=END_ACK_TIMEOUT))
         self.done = True
 
     # -- lockstep ---------------------------------------------------------------------------------------

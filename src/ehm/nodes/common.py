@@ -30,6 +30,9 @@ from ehm.rosparams import flatten, unflatten
 from ehm.signals import ControlOutput, CylinderMeasurement, PlannedSample
 from ehm.sim.layers import NS_PER_S  # one definition of the tick clock
 
+#: History depth of the ehm topics' publishers and subscriptions (messages).
+QOS_DEPTH = 10000
+
 #: Topic names of DESIGN.md (default namespace /ehm).
 TOPICS = {
     "cmd_vel": "/ehm/cmd_vel",
@@ -61,9 +64,10 @@ TOPIC_TYPES = {
 }
 
 
-def qos(depth: int = 1000, best_effort: bool = False) -> QoSProfile:
-    """Keep-last QoS used on the ehm topics (reliable by default). Deep (1 s at 1 kHz) so that a subscriber
-    lagging behind a burst (a recorder, or a run advancing without its controller) loses nothing."""
+def qos(depth: int = QOS_DEPTH, best_effort: bool = False) -> QoSProfile:
+    """Keep-last QoS used on the ehm topics (reliable by default). Deep (10 s at 1 kHz) so that a subscriber
+    lagging behind (the recorder on a loaded machine, or during a run advancing without its controller)
+    loses nothing, while a writer never blocks: the control loop is never slowed by a slow reader."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE)
 

@@ -34,7 +34,7 @@ class RecorderParams:
     topics: tuple[str, ...] = tuple(TOPIC_TYPES)
     chunk_size: int = DEFAULT_CHUNK_SIZE
     compression: str = "zstd"
-    queue_depth: int = 1000
+    queue_depth: int = 10000
     best_effort: bool = False     # subscribe best effort (needed when the graph publishes best effort)
 
     def validate(self):
