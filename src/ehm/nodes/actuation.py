@@ -32,7 +32,7 @@ from ehm.sim import build
 
 
 #: Longest wait [s] at the end of a run for the subscribers to acknowledge the last messages.
-END_ACK_TIMEOUT = 5.0
+END_ACK_TIMEOUT = 2.0
 #: Ticks advanced per watchdog call (every 20 ms wall) once the controller is presumed dead (lockstep).
 DEAD_BATCH = 10
 #: Most control periods the real-time mode integrates in one timer callback to catch up with the clock
