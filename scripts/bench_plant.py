@@ -5,7 +5,8 @@ Usage:  .venv/bin/python scripts/bench_plant.py [--seconds 2.0] [--substeps 1 2 
 
 For each plant a 2 s excitation with direction reversals is simulated at 1 kHz (held commands), then the
 same right-hand side is integrated by scipy Radau (rtol 1e-9) restarted at every hold interval. Printed
-per row: substeps, wall time (best of 3) and real-time factor (simulated / wall seconds) of the fixed-step plant,
+per row: backend (arm: the compiled numba kernel of the configured "auto" and the Python reference model,
+which give the same bits), substeps, wall time (best of 3) and real-time factor (simulated / wall seconds) of the fixed-step plant,
 wall time of Radau, and the max relative error (‖e‖∞/‖ref‖∞) on positions and pressures.
 Targets (lead): >= 100x real time for the cylinder, >= 30x for the arm.
 """
@@ -70,6 +71,8 @@ def bench_cylinder(params, seconds, with_ref=True, repeat=3):
 
 def bench_arm(hyd, dyn, seconds, with_ref=True, hold=10, repeat=3):
     plant = WorkingArmPlant(hyd, dyn)
+    plant.step(np.zeros(plant.n), DT)  # warm-up: loads (or compiles) the numba kernel outside the timing
+    plant.reset(plant.true_state().position)
     n_hold = int(round(seconds / (hold * DT)))
     cmds = arm_commands(n_hold, hold)
     y0 = plant.state
@@ -112,17 +115,23 @@ def main():
     hyd = cfg.load(LoadSensingParams, cfg.CONFIG_DIR / "machine" / "wheel_loader_hydraulics.yaml", section="hydraulics")
     dyn = WorkingArmDynamics(load_arm(cfg.CONFIG_DIR / "machine" / "wheel_loader_arm.yaml"))
     print(f"excitation {args.seconds:.1f} s at 1 kHz; error = max over positions/pressures of |e|max/|ref|max")
-    print(f"{'plant':<10}{'substeps':>9}{'wall [s]':>10}{'RTF [x]':>9}{'Radau [s]':>11}{'Radau/plant':>12}"
+    print(f"{'plant':<15}{'backend':>8}{'substeps':>9}{'wall [s]':>10}{'RTF [x]':>9}{'Radau [s]':>11}{'Radau/plant':>12}"
           f"{'rel. error':>12}{'target':>8}")
-    for name, base, fn, target in (("cylinder", cyl, lambda p: bench_cylinder(p, args.seconds), 100),
-                                   ("arm", hyd, lambda p: bench_arm(p, dyn, args.seconds), 30)):
+    arm_cfg = WorkingArmPlant(hyd, dyn).backend
+    rows = [("cylinder", cyl, "python", lambda p: bench_cylinder(p, args.seconds), 100),
+            ("arm", hyd, arm_cfg, lambda p: bench_arm(p, dyn, args.seconds), 30)]
+    if arm_cfg != "python":
+        rows.append(("arm", dataclasses.replace(hyd, backend="python"), "python",
+                     lambda p: bench_arm(p, dyn, args.seconds), None))
+    for name, base, backend, fn, target in rows:
         counts = [base.substeps] + [s for s in (args.substeps or []) if s != base.substeps]
         for i, ns in enumerate(counts):
             wall, wall_ref, err = fn(dataclasses.replace(base, substeps=ns))
             tag = "" if i else " (cfg)"
             rtf = args.seconds / wall
-            print(f"{name + tag:<10}{ns:>9d}{wall:>10.3f}{rtf:>9.1f}{wall_ref:>11.2f}{wall_ref / wall:>12.1f}"
-                  f"{err:>12.2e}{'ok' if rtf >= target else 'MISS':>8}")
+            verdict = "ref" if target is None else ("ok" if rtf >= target else "MISS")
+            print(f"{name + tag:<15}{backend:>8}{ns:>9d}{wall:>10.3f}{rtf:>9.1f}{wall_ref:>11.2f}"
+                  f"{wall_ref / wall:>12.1f}{err:>12.2e}{verdict:>8}")
 
 
 if __name__ == "__main__":

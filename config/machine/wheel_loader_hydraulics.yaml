@@ -75,3 +75,4 @@ hydraulics:
     position_quantisation: 0.0
     pressure_quantisation: 0.0
   substeps: 2                 # RK4 substeps per 1 ms control period (h = 0.5 ms)
+  backend: auto               # auto | numba | python: compiled kernel (same bits) or the Python reference

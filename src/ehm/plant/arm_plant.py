@@ -20,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ehm.plant import arm_kernel
 from ehm.plant.cylinder import ns_of, validate_step_inputs
 from ehm.plant.integrators import rk4_steps
 from ehm.plant.load_sensing import LoadSensingCircuit, LoadSensingParams
@@ -64,10 +65,20 @@ class WorkingArmPlant:
     seed : int
         Seed of the sensor-noise RNG.
 
+    Attributes
+    ----------
+    backend : "python" or "numba"
+        How :meth:`step` integrates (``hydraulics_params.backend``; "auto" picks "numba" when numba
+        imports and the mechanics are a :class:`~ehm.plant.arm_dynamics.WorkingArmDynamics`). Both give
+        the same states (tests/unit/test_arm_kernel.py).
+
     Raises
     ------
     ValueError
-        Section names differing from ``arm_dynamics.names``, or a force-profile sequence of wrong length.
+        Section names differing from ``arm_dynamics.names``, a force-profile sequence of wrong length, or
+        backend "numba" on mechanics the compiled kernel does not model.
+    RuntimeError
+        backend "numba" without an importable numba.
     """
 
     command_mode = "flow"
@@ -89,6 +100,7 @@ class WorkingArmPlant:
             if len(profiles) != self.n:
                 raise ValueError(f"need {self.n} force profiles, got {len(profiles)}")
         self.force_profiles = tuple(profiles)
+        self._has_ext = any(fp is not None for fp in profiles)
         self._seed = seed
         self._rng = np.random.default_rng(seed)
         kin = arm_dynamics.kinematics
@@ -100,10 +112,25 @@ class WorkingArmPlant:
         self._usat = [0.0] * self.n
         self._hyd = self.circuit.build_rhs(self._usat)
         self._rhs = self._build_rhs(self._hyd)
+        self._kernel = self._make_kernel(hydraulics_params.backend)
+        self.backend = "python" if self._kernel is None else "numba"
         mid = [0.5 * c.stroke for c in arm_dynamics.cylinders]
         self.reset(mid)
+        if self._kernel is not None:  # compile (or load from numba's cache) now, not inside the first period
+            self._kernel.advance(self._y, 1e-6, 1, self._usat, self._kernel.ext_buffer(1))
+            self._kernel.operating_point(self._y, self._usat)
 
     # ------------------------------------------------------------------ model
+    def _make_kernel(self, backend: str):
+        from ehm.plant.arm_dynamics import WorkingArmDynamics
+        if backend == "python":
+            return None
+        mask = [fp is not None for fp in self.force_profiles]
+        if backend == "auto" and not (arm_kernel.numba_available() and isinstance(self.dynamics, WorkingArmDynamics)
+                                      and self.n == 3):
+            return None
+        return arm_kernel.ArmKernel(self.circuit, self.dynamics, mask)
+
     def _ext(self, t: float) -> tuple:
         return tuple(0.0 if fp is None else float(fp(t)) for fp in self.force_profiles)
 
@@ -191,7 +218,19 @@ class WorkingArmPlant:
         n = self.params.substeps
         dt_ns = ns_of(dt)
         self._usat[:] = self._saturate(self._u)
-        _, y = rk4_steps(self._rhs, self.time, self._y, dt_ns * 1e-9 / n, n, self.project)
+        h = dt_ns * 1e-9 / n
+        if self._kernel is None:
+            _, y = rk4_steps(self._rhs, self.time, self._y, h, n, self.project)
+        else:
+            ext = self._kernel.ext_buffer(n)
+            if self._has_ext:  # the profiles at the stage times t, t + h/2, t + h of each substep
+                t0, h2 = self.time, 0.5 * h
+                for i, fp in enumerate(self.force_profiles):
+                    if fp is not None:
+                        for k in range(n):
+                            t = t0 + k * h
+                            ext[k, 0, i], ext[k, 1, i], ext[k, 2, i] = fp(t), fp(t + h2), fp(t + h)
+            y = self._kernel.advance(self._y, h, n, self._usat, ext)
         if not all(math.isfinite(v) for v in y):
             raise FloatingPointError(f"arm plant state became non-finite at t = {self.time} s")
         self._y = y
@@ -233,7 +272,12 @@ class WorkingArmPlant:
         q, w, h = y[:n], y[n:2 * n], y[2 * n:]
         xs = [self._xpos(i, q[i]) for i in range(n)]
         vs = [self._ratio(i, q[i]) * w[i] for i in range(n)]
-        forces, _, aux = self._hyd(self.time, xs, vs, h, aux=True)
+        if self._kernel is None:
+            forces, _, aux = self._hyd(self.time, xs, vs, h, aux=True)
+        else:
+            forces, qh, qr, ps, qp, pls = self._kernel.operating_point(y, self._usat)
+            aux = {"head_flow": qh, "rod_flow": qr, "supply_pressure": ps, "pump_flow": qp,
+                   "load_sensing_pressure": pls}
         ext = self._ext(self.time)
         spool = []
         for i, s in enumerate(self.params.sections):

@@ -39,6 +39,8 @@ from ehm.kinematics.geometry import CylinderGeometry
 from ehm.plant.cylinder import EndStopParams, PressureLimitParams, SensorParams
 from ehm.plant.valve import SpoolDynamicsParams, signed_sqrt
 
+#: Integration backends of the arm plant (see LoadSensingParams.backend).
+BACKENDS = ("auto", "python", "numba")
 #: Bisection iterations for the saturated supply pressure (2^-60 of the bracket: below 1e-9 Pa).
 _BISECTION_ITERATIONS = 60
 #: Bracket width [Pa] at which the bisection stops.
@@ -137,7 +139,9 @@ class LoadSensingParams:
 
     bulk_modulus βe [Pa]; tank_pressure p_T [Pa]; sqrt_regularisation δ [Pa] of the smooth √;
     end_stops / pressure_limits / sensors as for the single cylinder (applied to every cylinder);
-    substeps: RK4 substeps per control period.
+    substeps: RK4 substeps per control period. backend: how the arm plant integrates — "python" (the
+    reference model in plain floats), "numba" (the compiled transcription in :mod:`ehm.plant.arm_kernel`,
+    same results, about 10× faster; an error if numba is missing) or "auto" (numba when importable).
     """
 
     pump: PumpParams
@@ -150,8 +154,11 @@ class LoadSensingParams:
     pressure_limits: PressureLimitParams = field(default_factory=PressureLimitParams)
     sensors: SensorParams = field(default_factory=SensorParams)
     substeps: int = 1
+    backend: str = "auto"
 
     def validate(self) -> None:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
         if not self.sections:
             raise ValueError("at least one section is required")
         if len({s.name for s in self.sections}) != len(self.sections):
