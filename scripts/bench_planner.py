@@ -4,7 +4,9 @@
 Prints two tables:
 1. per-cycle wall-clock cost [µs] for 1 and 3 axes, for a 20 Hz set-point staircase fed at 100 Hz and
    for a reference that changes every cycle; ruckig is driven the way an online user would (set the
-   target, update(), pass_to_input(), read the new state).  Ratio = ours / ruckig.
+   target, update(), pass_to_input(), read the new state).  Ratio = ours / ruckig.  "ours" is the
+   default backend (the compiled law, ehm/planning/filter_kernel.py); "python" is the Python reference
+   law (same bits) through step_values.
 2. rest-to-rest arrival steps: ours vs the discrete minimum N_min (symmetric bounds, planner.md §5),
    vs ceil(T*/T) (asymmetric bounds, closed form) and vs ruckig's discretised duration.
 
@@ -40,8 +42,8 @@ def references(n_axes: int, cycles: int, every: int, rng) -> list[list[float]]:
     return out
 
 
-def make_ours(n_axes, full_sample):
-    p = NonlinearFilterPlanner(T, -V, V, -A, A, n_axes=n_axes)
+def make_ours(n_axes, full_sample, backend="auto"):
+    p = NonlinearFilterPlanner(T, -V, V, -A, A, n_axes=n_axes, backend=backend)
     p.reset([0.0] * n_axes)
     f = p.step if full_sample else p.step_values
 
@@ -153,17 +155,20 @@ def main():
 
     print(f"Per-cycle cost [µs] (best 1000-cycle block mean, {args.repeats} x {args.cycles} cycles, interleaved, T = {T} s, "
           f"v = ±{V} m/s, a = ±{A} m/s²)")
-    print(f"{'axes':>4} {'reference':<22} {'ours lists':>10} {'ours Sample':>11} {'ruckig':>8} "
-          f"{'lists/ruckig':>12} {'Sample/ruckig':>13}")
+    backend = NonlinearFilterPlanner(T, -V, V, -A, A).backend
+    print(f"ours = backend {backend!r}; target: 3 axes, ours / ruckig <= 3")
+    print(f"{'axes':>4} {'reference':<22} {'ours lists':>10} {'ours Sample':>11} {'python':>8} {'ruckig':>8} "
+          f"{'lists/ruckig':>12} {'Sample/ruckig':>13} {'python/ruckig':>13}")
     for n in (1, 3):
         for every, label in ((5, "20 Hz set-points"), (1, "new target each cycle")):
             refs = references(n, args.cycles, every, rng)
-            runners = [make_ours(n, False), make_ours(n, True)] + ([make_ruckig(ruckig, n)] if ruckig else [])
+            runners = [make_ours(n, False), make_ours(n, True), make_ours(n, False, "python")] + \
+                ([make_ruckig(ruckig, n)] if ruckig else [])
             res = per_cycle(runners, refs, args.repeats)
-            ours, ours_s = res[0], res[1]
-            rk = res[2] if ruckig else float("nan")
-            print(f"{n:>4} {label:<22} {ours:>10.2f} {ours_s:>11.2f} {rk:>8.2f} {ours / rk:>12.2f} "
-                  f"{ours_s / rk:>13.2f}")
+            ours, ours_s, py = res[0], res[1], res[2]
+            rk = res[3] if ruckig else float("nan")
+            print(f"{n:>4} {label:<22} {ours:>10.2f} {ours_s:>11.2f} {py:>8.2f} {rk:>8.2f} {ours / rk:>12.2f} "
+                  f"{ours_s / rk:>13.2f} {py / rk:>13.2f}")
 
     print()
     print(f"Rest-to-rest arrival [steps] over {args.cases} random cases per row (T = {T} s)")

@@ -14,14 +14,18 @@ import numpy as np
 import pytest
 
 import ehm.config as cfg
-from ehm.plant import ForceProfile, LoadSensingParams, WorkingArmDynamics, WorkingArmPlant, arm_kernel
+from ehm import jit
+from ehm.plant import ForceProfile, LoadSensingParams, WorkingArmDynamics, WorkingArmPlant
 from ehm.plant.arm_dynamics import load_arm
 
 HYD = cfg.CONFIG_DIR / "machine" / "wheel_loader_hydraulics.yaml"
 ARM = cfg.CONFIG_DIR / "machine" / "wheel_loader_arm.yaml"
 DT = 1e-3
 
-pytestmark = pytest.mark.skipif(not arm_kernel.numba_available(), reason="numba not importable")
+
+def test_numba_is_installed():
+    """numba is pinned in requirements.txt: a missing numba is a broken install, not a reason to skip."""
+    assert jit.numba_available(), jit.numba_import_error()
 
 
 @pytest.fixture(scope="module")
@@ -110,8 +114,7 @@ def test_same_bits_through_relief_and_the_cavitation_floor(hyd, dyn):
 
 def test_auto_picks_the_compiled_kernel_and_falls_back_without_numba(hyd, dyn, monkeypatch):
     assert WorkingArmPlant(hyd, dyn).backend == "numba"  # the configured "auto"
-    monkeypatch.setattr(arm_kernel, "_numba", (None, ImportError("no numba here")))
-    monkeypatch.setattr(arm_kernel, "_compiled", False)
+    monkeypatch.setattr(jit, "_numba", (None, ImportError("no numba here")))
     assert WorkingArmPlant(hyd, dyn).backend == "python"
     with pytest.raises(RuntimeError, match="no numba here"):
         WorkingArmPlant(dataclasses.replace(hyd, backend="numba"), dyn)
@@ -132,5 +135,5 @@ def test_backend_is_validated(hyd, dyn):
         forward_dynamics_fast = dyn.forward_dynamics_fast
 
     assert WorkingArmPlant(hyd, Fake()).backend == "python"  # auto: the kernel models only the real arm
-    with pytest.raises(ValueError, match="WorkingArmDynamics"):
+    with pytest.raises(ValueError, match="not available for the working arm"):
         WorkingArmPlant(dataclasses.replace(hyd, backend="numba"), Fake())

@@ -79,6 +79,7 @@ from typing import Optional, Sequence
 
 import numpy as np
 
+from ehm import jit
 from ehm.signals import PlannedSample
 
 _new_sample = object.__new__
@@ -200,6 +201,16 @@ def filter_acceleration(period: float, position: float, velocity: float, target:
     return acc, lo, hi
 
 
+def _as_tuple(value):
+    """A list or 1-D array as a tuple (the compiled step's argument type); anything else unchanged."""
+    tp = type(value)
+    if tp is list:
+        return tuple(value)
+    if tp is np.ndarray and value.ndim == 1:
+        return tuple(value.tolist())
+    return value
+
+
 def _coerce(value, n: int, name: str) -> list[float]:
     """Fast path for lists/tuples/arrays of n finite floats or a scalar; else the checked conversion."""
     tp = type(value)
@@ -238,12 +249,19 @@ class NonlinearFilterPlanner:
     synchronised : bool
         If True, set-point moves of all axes follow a straight line in cylinder space and arrive
         together (see :mod:`ehm.planning.synchronisation`).
+    backend : "auto", "python" or "numba"
+        How independent axes are stepped: the Python law below, or its compiled transcription
+        (:mod:`ehm.planning.filter_kernel`, the same bits, about 2× cheaper per cycle); "auto" compiles
+        when numba imports. Coupled and synchronised planners always run the Python law ("numba" is then
+        a ValueError). The choice made is in the attribute ``backend``.
 
     Raises
     ------
     ValueError
-        For a non-positive or non-finite period, non-finite bounds, inconsistent lengths, or bounds
-        violating v_min < 0 < v_max, a_min < 0 < a_max.
+        For a non-positive or non-finite period, non-finite bounds, inconsistent lengths, bounds
+        violating v_min < 0 < v_max, a_min < 0 < a_max, or an unknown / unavailable backend.
+    RuntimeError
+        backend "numba" without an importable numba.
 
     Notes
     -----
@@ -251,7 +269,7 @@ class NonlinearFilterPlanner:
     """
 
     def __init__(self, period: float, v_min, v_max, a_min, a_max, *, n_axes: Optional[int] = None,
-                 flow_budget=None, synchronised: bool = False):
+                 flow_budget=None, synchronised: bool = False, backend: str = "auto"):
         period = float(period)
         if not (math.isfinite(period) and period > 0.0):
             raise ValueError(f"period must be a finite positive number of seconds, got {period}")
@@ -265,6 +283,11 @@ class NonlinearFilterPlanner:
         self._pos = [0.0] * self.n_axes
         self._vel = [0.0] * self.n_axes
         self._zeros = [0.0] * self.n_axes
+        n = self.n_axes
+        self._work = np.zeros((10, n))     # the compiled step's state, limits and outputs (filter_kernel)
+        self._state = self._work[0:2]      # (position, velocity)
+        self._out = self._work[7:10]       # (new position, new velocity, acceleration)
+        self._zero_tuple = (0.0,) * n
         self.set_limits(v_min, v_max, a_min, a_max)
         if flow_budget is not None and flow_budget.n_axes != self.n_axes:
             raise ValueError(f"flow_budget has {flow_budget.n_axes} cylinders, planner has {self.n_axes}")
@@ -274,6 +297,12 @@ class NonlinearFilterPlanner:
         if self.synchronised:
             from ehm.planning.synchronisation import StraightLineMove
             self._sync = StraightLineMove(self.n_axes)
+        self._kfn = None
+        if jit.use_compiled(backend, flow_budget is None and not self.synchronised,
+                            "a pump-flow-coupled or synchronised planner"):
+            from ehm.planning.filter_kernel import compiled_filter_step
+            self._kfn = compiled_filter_step(n)
+        self.backend = "python" if self._kfn is None else "numba"
 
     # ------------------------------------------------------------------ construction from config
     @classmethod
@@ -285,7 +314,8 @@ class NonlinearFilterPlanner:
         if params.pump_flow_max is not None:
             budget = FlowBudget(params.pump_flow_max, params.head_area, params.rod_area)
         return cls(params.period, params.v_min, params.v_max, params.a_min, params.a_max,
-                   n_axes=len(params.v_min), flow_budget=budget, synchronised=params.synchronised)
+                   n_axes=len(params.v_min), flow_budget=budget, synchronised=params.synchronised,
+                   backend=params.backend)
 
     # ------------------------------------------------------------------ state and limits
     def set_limits(self, v_min=None, v_max=None, a_min=None, a_max=None) -> None:
@@ -311,6 +341,8 @@ class NonlinearFilterPlanner:
         for arr in self._bound_arrays:
             arr.flags.writeable = False
         self._floors = [BRAKE_FLOOR_FRACTION * (ah - al) for al, ah in zip(vals[2], vals[3])]
+        self._work[2:6] = vals
+        self._work[6] = self._floors
 
     @property
     def limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -324,20 +356,22 @@ class NonlinearFilterPlanner:
         Raises ValueError for non-finite values or wrong lengths.  The velocity may lie outside the
         bounds (the next steps then brake at the acceleration bound).
         """
-        self._pos = _as_float_list(position, self.n_axes, "position")
-        self._vel = _as_float_list(velocity, self.n_axes, "velocity")
+        pos = _as_float_list(position, self.n_axes, "position")
+        vel = _as_float_list(velocity, self.n_axes, "velocity")
+        self._pos, self._vel = pos, vel
+        self._state[0], self._state[1] = pos, vel
         if self._sync is not None:
             self._sync.reset(self._pos, self._vel)
 
     @property
     def position(self) -> np.ndarray:
         """Planned position x_p at the current tick [m]."""
-        return np.array(self._pos)
+        return self._state[0].copy() if self._kfn is not None else np.array(self._pos)
 
     @property
     def velocity(self) -> np.ndarray:
         """Planned velocity ẋ_p at the current tick [m/s]."""
-        return np.array(self._vel)
+        return self._state[1].copy() if self._kfn is not None else np.array(self._vel)
 
     # ------------------------------------------------------------------ the step
     def step(self, target, target_velocity=0.0, target_acceleration=0.0) -> PlannedSample:
@@ -362,16 +396,20 @@ class NonlinearFilterPlanner:
         ValueError
             Non-finite reference or wrong number of entries.
         """
-        out = self.step_values(target, target_velocity, target_acceleration)
         # Same content as PlannedSample(*out) (1-D float64 arrays), without the generic per-field
         # conversion of __post_init__, which would dominate the per-cycle cost.  position, velocity and
         # acceleration are rows of one fresh array; while the limits are unchanged the four bound
         # arrays are shared, read-only arrays (writing to them raises instead of corrupting others).
-        pva = _array(out[:3], _f64)
-        if out[3] is self._limits[0] and out[4] is self._limits[1] and out[5] is self._limits[2]:
+        if self._kfn is not None and self._step_compiled(target, target_velocity, target_acceleration):
+            pva = self._out.copy()
             bounds = self._bound_arrays
         else:
-            bounds = [_array(v, _f64) for v in out[3:]]
+            out = self._step_reference(target, target_velocity, target_acceleration)
+            pva = _array(out[:3], _f64)
+            if out[3] is self._limits[0] and out[4] is self._limits[1] and out[5] is self._limits[2]:
+                bounds = self._bound_arrays
+            else:
+                bounds = [_array(v, _f64) for v in out[3:]]
         sample = _new_sample(PlannedSample)
         d = sample.__dict__
         d["position"], d["velocity"], d["acceleration"] = pva[0], pva[1], pva[2]
@@ -383,6 +421,59 @@ class NonlinearFilterPlanner:
 
         The fast path used by the benchmark and by callers that do not need a PlannedSample.
         """
+        if self._kfn is not None and self._step_compiled(target, target_velocity, target_acceleration):
+            p, v, a = self._out.tolist()
+            lim = self._limits
+            return p, v, a, lim[0], lim[1], lim[2], lim[3]
+        return self._step_reference(target, target_velocity, target_acceleration)
+
+    def _step_compiled(self, target, target_velocity, target_acceleration) -> bool:
+        """Run the compiled law if it takes these inputs (length-n lists/tuples/1-D arrays of finite
+        floats, distances in int64 range); False, with nothing changed, otherwise."""
+        zero = self._zero_tuple
+        tp = type(target)
+        xd = target if tp is tuple else ((target,) * self.n_axes if tp is float else _as_tuple(target))
+        vd = zero if (type(target_velocity) is float and target_velocity == 0.0) else _as_tuple(target_velocity)
+        ad = zero if (type(target_acceleration) is float and target_acceleration == 0.0) \
+            else _as_tuple(target_acceleration)
+        try:
+            return self._kfn(self._work, xd, vd, ad, self.period)
+        except (TypeError, ValueError, OverflowError):  # not n floats (length, objects, ...): the Python law decides
+            return False
+
+    def _step_reference(self, target, target_velocity, target_acceleration):
+        """The Python law (also the fallback of the compiled backend for inputs it does not take: scalars,
+        bad input, extreme distances), which raises the documented errors."""
+        if self._kfn is None:
+            return self._step_python(target, target_velocity, target_acceleration)
+        self._pos, self._vel = self._state.tolist()
+        out = self._step_python(target, target_velocity, target_acceleration)
+        self._state[0], self._state[1] = self._pos, self._vel
+        return out
+
+    def _step_reference(self, target, target_velocity, target_acceleration):
+        """The Python law (also the fallback of the compiled backend for inputs it does not take: scalars,
+        bad input, extreme distances), which raises the documented errors."""
+        if self._kfn is None:
+            return self._step_python(target, target_velocity, target_acceleration)
+        self._pos, self._vel = self._state.tolist()
+        out = self._step_python(target, target_velocity, target_acceleration)
+        self._state[0], self._state[1] = self._pos, self._vel
+        return out
+
+    def _vec(self, value):
+        """``value`` as a fresh (n,) float64 array, or None if it is not a length-n sequence/array."""
+        tp = type(value)
+        if tp is list or tp is tuple or tp is np.ndarray:
+            try:
+                arr = _array(value, _f64)
+            except (TypeError, ValueError):
+                return None
+            if arr.shape == self._shape:
+                return arr
+        return None
+
+    def _step_python(self, target, target_velocity, target_acceleration):
         n = self.n_axes
         xd = _coerce(target, n, "target")
         T = self.period

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Optional
 
+from ehm.jit import check_backend
 from ehm.planning.nonlinear_filter import check_limits
 
 
@@ -27,6 +28,8 @@ class PlannerParams:
         Pump flow budget Q_max [m³/s]; None disables the coupling.
     head_area, rod_area : tuple of float
         Head-side and rod-side piston areas [m²] per cylinder; required when pump_flow_max is set.
+    backend : str
+        "auto" (default), "python" or "numba": see :class:`NonlinearFilterPlanner`.
     """
 
     period: float
@@ -38,6 +41,7 @@ class PlannerParams:
     pump_flow_max: Optional[float] = None
     head_area: tuple[float, ...] = ()
     rod_area: tuple[float, ...] = ()
+    backend: str = "auto"
 
     def validate(self) -> None:
         """Raise ValueError for inconsistent or out-of-range values (message names the field)."""
@@ -53,6 +57,7 @@ class PlannerParams:
             if not all(math.isfinite(v) for v in getattr(self, name)):
                 raise ValueError(f"{name} must be finite, got {getattr(self, name)}")
         check_limits(self.v_min, self.v_max, self.a_min, self.a_max)
+        check_backend(self.backend)
         if self.pump_flow_max is not None:
             if not (math.isfinite(self.pump_flow_max) and self.pump_flow_max > 0.0):
                 raise ValueError(f"pump_flow_max must be > 0 [m³/s], got {self.pump_flow_max}")

@@ -15,8 +15,8 @@ saturation and lags included.
 Parameters are packed into three float arrays (globals ``G``, sections ``S`` one row per section,
 mechanics ``D``) by :class:`ArmKernel`; the column indices are the module constants below.
 
-numba is a pinned dependency (``requirements.txt``). If it cannot be imported, :func:`numba_available`
-is False and the plant runs the Python model (backend "auto") or refuses to start (backend "numba").
+numba is a pinned dependency (``requirements.txt``) imported on first use (:mod:`ehm.jit`); without it the
+plant runs the Python model (backend "auto") or refuses to start (backend "numba").
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ import math
 
 import numpy as np
 
+from ehm.jit import njit
 from ehm.plant.load_sensing import _BISECTION_ITERATIONS, _BISECTION_TOLERANCE, STATES_PER_SECTION
 
 # ---- global parameter indices (G)
@@ -47,33 +48,6 @@ D_DAMP = 27          # 3 entries
 N_D = 30
 #: Scratch rows per section used inside the right-hand side.
 _WK_ROWS = 10
-
-
-#: numba is imported on first use (it costs ~0.3 s per process): None = not tried yet, else (module or
-#: None, import error or None).
-_numba = None
-
-
-def _import_numba():
-    global _numba
-    if _numba is None:
-        try:
-            import numba
-            _numba = (numba, None)
-        except Exception as exc:  # noqa: BLE001 - any import failure means "not available"
-            _numba = (None, exc)
-    return _numba
-
-
-def numba_available() -> bool:
-    """True if numba imports (the compiled backend can be used)."""
-    return _import_numba()[0] is not None
-
-
-def numba_import_error() -> str:
-    """Why numba is unavailable ('' if it is available)."""
-    exc = _import_numba()[1]
-    return "" if exc is None else f"{type(exc).__name__}: {exc}"
 
 
 def _ssqrt(dp, delta):
@@ -377,13 +351,8 @@ def _compile() -> None:
     global _compiled, _ssqrt, _q_in, _hyd, _xpos, _ratio, _rhs, _advance, _operating_point
     if _compiled:
         return
-    numba, exc = _import_numba()
-    if numba is None:
-        raise RuntimeError(f"the compiled arm backend needs numba ({numba_import_error()})")
-    jit = numba.njit(cache=True, fastmath=False, error_model="python")
-    _ssqrt, _q_in, _hyd = jit(_ssqrt), jit(_q_in), jit(_hyd)
-    _xpos, _ratio, _rhs = jit(_xpos), jit(_ratio), jit(_rhs)
-    _advance, _operating_point = jit(_advance), jit(_operating_point)
+    (_ssqrt, _q_in, _hyd, _xpos, _ratio, _rhs, _advance, _operating_point) = njit(
+        _ssqrt, _q_in, _hyd, _xpos, _ratio, _rhs, _advance, _operating_point)
     _compiled = True
 
 

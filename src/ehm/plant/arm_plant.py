@@ -20,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ehm import jit
 from ehm.plant import arm_kernel
 from ehm.plant.cylinder import ns_of, validate_step_inputs
 from ehm.plant.integrators import rk4_steps
@@ -123,13 +124,10 @@ class WorkingArmPlant:
     # ------------------------------------------------------------------ model
     def _make_kernel(self, backend: str):
         from ehm.plant.arm_dynamics import WorkingArmDynamics
-        if backend == "python":
+        supported = isinstance(self.dynamics, WorkingArmDynamics) and self.n == 3
+        if not jit.use_compiled(backend, supported, "the working arm (needs a WorkingArmDynamics with 3 cylinders)"):
             return None
-        mask = [fp is not None for fp in self.force_profiles]
-        if backend == "auto" and not (arm_kernel.numba_available() and isinstance(self.dynamics, WorkingArmDynamics)
-                                      and self.n == 3):
-            return None
-        return arm_kernel.ArmKernel(self.circuit, self.dynamics, mask)
+        return arm_kernel.ArmKernel(self.circuit, self.dynamics, [fp is not None for fp in self.force_profiles])
 
     def _ext(self, t: float) -> tuple:
         return tuple(0.0 if fp is None else float(fp(t)) for fp in self.force_profiles)

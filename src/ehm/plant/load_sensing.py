@@ -35,12 +35,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
+from ehm.jit import check_backend
 from ehm.kinematics.geometry import CylinderGeometry
 from ehm.plant.cylinder import EndStopParams, PressureLimitParams, SensorParams
 from ehm.plant.valve import SpoolDynamicsParams, signed_sqrt
 
-#: Integration backends of the arm plant (see LoadSensingParams.backend).
-BACKENDS = ("auto", "python", "numba")
 #: Bisection iterations for the saturated supply pressure (2^-60 of the bracket: below 1e-9 Pa).
 _BISECTION_ITERATIONS = 60
 #: Bracket width [Pa] at which the bisection stops.
@@ -157,8 +156,7 @@ class LoadSensingParams:
     backend: str = "auto"
 
     def validate(self) -> None:
-        if self.backend not in BACKENDS:
-            raise ValueError(f"backend must be one of {BACKENDS}, got {self.backend!r}")
+        check_backend(self.backend)
         if not self.sections:
             raise ValueError("at least one section is required")
         if len({s.name for s in self.sections}) != len(self.sections):

@@ -121,7 +121,7 @@ def build_planner(sc: Scenario, head_area=None, rod_area=None):
         extra = {"pump_flow_max": p.pump_flow_max, "head_area": tuple(float(a) for a in head_area),
                  "rod_area": tuple(float(a) for a in rod_area)}
     params = PlannerParams(period=1.0 / sc.rates.planner, v_min=p.v_min, v_max=p.v_max, a_min=p.a_min,
-                           a_max=p.a_max, synchronised=p.synchronised, **extra)
+                           a_max=p.a_max, synchronised=p.synchronised, backend=p.backend, **extra)
     params.validate()
     if len(params.v_min) != len(sc.names):
         raise ValueError(f"planner bounds need {len(sc.names)} entries (one per cylinder {sc.names})")

@@ -20,7 +20,7 @@ and from which the offline loop (:mod:`ehm.sim.loop`) builds the same core objec
     command: {mode: profile, reference_hold: soh, profile: {...}}   # or task: {...} / teleop: {...}
                                   # reference_hold: zoh | foh | soh (ehm.sim.layers.PlanningLayer)
     planner: {v_min: [...], v_max: [...], a_min: [...], a_max: [...], synchronised: false,
-              pump_flow_max: null}
+              pump_flow_max: null, backend: auto}          # backend: auto | numba | python (ehm.jit)
     controller: {kind: arc, params_file: null, overrides: {}}       # params_file default config/control/<kind>.yaml
     variants: {C1: {controller: {kind: arc}}, C2: {controller: {kind: drc}}}   # optional
 
@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any, Literal, Mapping, Optional
 
 from ehm.config import CONFIG_DIR, REPO_ROOT, ConfigError, from_mapping, load_yaml
+from ehm.jit import check_backend
 
 
 def deep_merge(base: Mapping, patch: Mapping) -> dict:
@@ -133,6 +134,10 @@ class PlannerConfig:
     a_max: tuple[float, ...]
     synchronised: bool = False
     pump_flow_max: Optional[float] = None
+    backend: str = "auto"
+
+    def __post_init__(self):
+        check_backend(self.backend)
 
 
 @dataclass(frozen=True)
