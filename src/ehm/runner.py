@@ -21,6 +21,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +29,7 @@ from pathlib import Path
 import yaml
 
 from ehm.config import REPO_ROOT
+from ehm.nodes import SUPERVISOR_ENV
 from ehm.rosparams import params_file
 from ehm.sim.scenario import expand_variants, load_scenario_mapping, scenario_from_mapping
 
@@ -59,6 +61,16 @@ def wait_for_conditions(record: bool) -> list[str]:
           f"/ehm/end_effector/desired:{r}"] if record else [])
 
 
+#: Scheduling niceness per node process. The recorder is outside the lockstep chain: on a busy machine it
+#: yields the CPU to the nodes the tick waits for and catches up from its 10 s keep-last history (a
+#: recorder that falls further behind loses its oldest messages, never slows the control loop).
+NICENESS = {"recorder": 10}
+
+
+def _terminate(signum, frame):
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def node_env(domain_id: int | None = None) -> dict:
     env = os.environ.copy()
     # The child must run its own ros-wheels bootstrap with this venv's libraries (ROS_WHEELS.md).
@@ -69,6 +81,7 @@ def node_env(domain_id: int | None = None) -> dict:
         env["ROS_DOMAIN_ID"] = str(domain_id)
     env.setdefault("ROS_DOMAIN_ID", "42")
     env["PYTHONUNBUFFERED"] = "1"
+    env[SUPERVISOR_ENV] = str(os.getpid())   # the nodes exit if this supervisor disappears (ehm.nodes.common)
     return env
 
 
@@ -107,7 +120,7 @@ class GraphRun:
             if node == "recorder":
                 if not self.record:
                     continue
-                cfg = {"output": str(self.out / "bag"),
+                cfg = {"output": str(self.out / "bag"), "executor": self.executor,
                        "best_effort": bool(self.extra.get("all", {}).get("best_effort", False))}
             else:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
@@ -131,9 +144,11 @@ class GraphRun:
             log = self.out / "logs" / f"{node}.log"
             self.logs[node] = log
             fh = open(log, "wb")  # noqa: SIM115 - closed in stop()
+            nice = NICENESS.get(node, 0)
             self.procs[node] = subprocess.Popen(
                 [py, "-m", f"ehm.nodes.{node}", "--ros-args", "--params-file", str(f)],
-                stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True)
+                stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True,
+                preexec_fn=(lambda n=nice: os.nice(n)) if nice else None)
             fh.close()
 
     def started(self) -> bool:
@@ -194,6 +209,9 @@ class GraphRun:
         self.start()
         finished_codes: dict[str, int] = {}
         last_print = 0.0
+        # SIGTERM (kill, a CI timeout) stops the nodes like Ctrl-C does instead of orphaning them
+        previous = signal.signal(signal.SIGTERM, _terminate) \
+            if threading.current_thread() is threading.main_thread() else None
         try:
             while True:
                 for node, p in self.procs.items():
@@ -230,6 +248,8 @@ class GraphRun:
             print("\n[run] interrupted: stopping all nodes", file=sys.stderr)
         finally:
             self.stop()
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
         for node, p in self.procs.items():
             res.exit_codes[node] = finished_codes.get(node, p.returncode)
             if node in self.hung_at_stop and node not in finished_codes:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from ehm.config import ConfigError, from_mapping
@@ -119,6 +119,8 @@ def arrival(xs, target, tol=1e-9):
 @settings(deadline=None, max_examples=40)
 @given(vmin=vel3, vmax=vel3, amin=acc3, amax=acc3, start=st.lists(st.floats(-0.5, 0.5), min_size=3, max_size=3),
        target=st.lists(st.floats(-0.5, 0.5), min_size=3, max_size=3))
+@example(vmin=[0.25, 0.25, 0.25], vmax=[0.25, 0.25, 0.25], amin=[1.0, 1.0, 0.3125], amax=[1.0, 1.0, 0.5],
+         start=[0.0, 0.0, 0.09375], target=[0.0, 1e-05, 0.5])   # a 1e-5 m axis beside a 0.4 m one
 def test_synchronised_move_is_straight_and_arrives_together(vmin, vmax, amin, amax, start, target):
     lims = ([-v for v in vmin], vmax, [-a for a in amin], amax)
     p = NonlinearFilterPlanner(T, *lims, synchronised=True)
@@ -126,8 +128,11 @@ def test_synchronised_move_is_straight_and_arrives_together(vmin, vmax, amin, am
     span = float(np.max(np.abs(np.subtract(target, start))))
     steps = int((span / min(vmin + vmax) + 2 * max(vmin + vmax) / min(amin + amax)) / T) + 50
     xs, vs, acc = run_sync(p, target, steps)
-    per_axis = [arrival(xs[:, [i]], [target[i]]) for i in range(3)]
-    moving = [k for i, k in enumerate(per_axis) if abs(target[i] - start[i]) > 1e-6]
+    # arrival of each axis at the same fraction of its own move (1e-9 of the longest move): on a straight
+    # line an axis moving 1e-5 m is within 1e-9 m of its target long before the longest one is
+    d_abs = np.abs(np.subtract(target, start))
+    per_axis = [arrival(xs[:, [i]], [target[i]], tol=1e-9 * d_abs[i] / span) if span > 0 else 0 for i in range(3)]
+    moving = [k for i, k in enumerate(per_axis) if d_abs[i] > 1e-6]
     if moving:
         assert max(moving) - min(moving) <= 1                      # arrive together
     np.testing.assert_allclose(xs[-1], target, atol=1e-9)

@@ -93,11 +93,11 @@ class ActuationNode(Node):
         meas = self.plant.measure()
         tip = self.plant.tipping_moment() if hasattr(self.plant, "tipping_moment") else 0.0
         js, hs = measurement_msgs(ns, self.names, meas, self.head_area, self.rod_area, tip)
-        if self.setup.lockstep:
-            self.pub_clock.publish(Clock(clock=ns_to_time(ns)))
-        self.pub_state.publish(js)
+        self.pub_state.publish(js)    # the controller waits for these two: publish them first
         self.pub_hyd.publish(hs)
         self._t_wait = time.monotonic()
+        if self.setup.lockstep:
+            self.pub_clock.publish(Clock(clock=ns_to_time(ns)))
 
     def _parse_command(self, msg) -> np.ndarray | None:
         try:

@@ -21,7 +21,7 @@ import time
 
 from rclpy.node import Node
 
-from ehm.nodes.common import (TOPICS, control_subscription, joint_state_msg, measurement_from_msgs, node_config, node_kwargs, pose_msg, qos,
+from ehm.nodes.common import (TOPICS, control_subscription, decimated_subscription, joint_state_msg, measurement_from_msgs, node_config, node_kwargs, pose_msg, qos,
                               run_node, time_to_ns)
 from ehm.nodes.graph import node_setup
 from ehm.sim import build
@@ -45,7 +45,12 @@ class CommandNode(Node):
         self.pub_sp = self.create_publisher(JointState, TOPICS["setpoints"], qos())
         self.pub_desired = self.create_publisher(PoseStamped, TOPICS["ee_desired"], qos())
         self.pub_measured = self.create_publisher(PoseStamped, TOPICS["ee_measured"], qos())
-        control_subscription(self, JointState, TOPICS["cylinder_states"], self._on_state, self.setup.options)
+        if self.setup.lockstep and self.layer.kinematics is None:
+            # the rig has no end-effector pose to publish per tick: deserialise the command ticks' states only
+            decimated_subscription(self, JointState, TOPICS["cylinder_states"], self._on_state, self.setup.options,
+                                   lambda ns: self.setup.schedule.is_command_tick(ns // self.setup.period_ns))
+        else:
+            control_subscription(self, JointState, TOPICS["cylinder_states"], self._on_state, self.setup.options)
         self.teleop = sc.command.mode == "teleop"
         if self.teleop:
             self.create_subscription(TwistStamped, TOPICS["cmd_vel"], self._on_twist, qos(10))

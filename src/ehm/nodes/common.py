@@ -11,8 +11,11 @@ from __future__ import annotations
 
 import importlib
 import math
+import os
 import signal
+import struct
 import sys
+import time
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -26,6 +29,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
 
 from ehm.config import ConfigError, from_mapping
+from ehm.nodes import SUPERVISOR_ENV
 from ehm.rosparams import flatten, unflatten
 from ehm.signals import ControlOutput, CylinderMeasurement, PlannedSample
 from ehm.sim.layers import NS_PER_S  # one definition of the tick clock
@@ -107,6 +111,34 @@ def control_publisher(node, msgtype, topic: str, options):
 def control_subscription(node, msgtype, topic: str, callback, options):
     """Subscription of a control topic (best effort when the graph uses it; compatible with reliable)."""
     return node.create_subscription(msgtype, topic, callback, qos(best_effort=options.best_effort))
+
+
+def stamp_ns(data: bytes) -> int | None:
+    """The leading builtin_interfaces/Time of a CDR payload (a Header's stamp, Clock.clock), in ns; None
+    if the payload is too short."""
+    if len(data) < 12:
+        return None
+    little = data[1] & 0x01
+    sec, nsec = struct.unpack_from("<iI" if little else ">iI", data, 4)
+    return sec * NS_PER_S + nsec
+
+
+def decimated_subscription(node, msgtype, topic: str, callback, options, accept):
+    """A control-topic subscription that deserialises only the messages whose header stamp [ns] passes
+    ``accept(stamp_ns)`` and hands those to ``callback(msg)``.
+
+    The others cost a raw-bytes callback and a 12-byte stamp read instead of a full Python message:
+    the planner and command nodes take the 1 kHz /ehm/cylinder_states only at their own 100 Hz / 20 Hz
+    ticks in lockstep. A payload too short to hold a stamp is handed to ``callback`` as well (its
+    deserialisation error surfaces there, as for an ordinary subscription)."""
+    from rclpy.serialization import deserialize_message
+
+    def raw(data: bytes):
+        ns = stamp_ns(data)
+        if ns is None or accept(ns):
+            callback(deserialize_message(data, msgtype))
+
+    return node.create_subscription(msgtype, topic, raw, qos(best_effort=options.best_effort), raw=True)
 
 
 def message_class(msgtype: str):
@@ -274,6 +306,33 @@ def make_executor(kind: str = "single", context=None):
     raise ValueError(f"executor must be 'single' or 'events', got {kind!r}")
 
 
+#: How often [s] a node started by the runner checks that the runner is still alive.
+SUPERVISOR_CHECK_PERIOD = 1.0
+
+
+def _supervisor_pid() -> int | None:
+    try:
+        pid = int(os.environ.get(SUPERVISOR_ENV, ""))
+    except ValueError:
+        return None
+    return pid if pid > 0 else None
+
+
+def _alive(pid: int) -> bool:
+    """True while ``pid`` exists and has not been reaped (a zombie counts as gone)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            return fh.read().split(b")")[-1].split()[0] != b"Z"
+    except OSError:
+        return True
+
+
 def run_node(factory, argv: list[str] | None = None, executor: str = "single") -> int:
     """Create the node from ``factory()``, spin until shutdown/SIGINT/SIGTERM or ``node.done``, return
     the exit code (``node.exit_code`` if set; 2 for a configuration error)."""
@@ -287,21 +346,39 @@ def run_node(factory, argv: list[str] | None = None, executor: str = "single") -
     signal.signal(signal.SIGINT, _stop)
     node = None
     code = 0
+    supervisor = _supervisor_pid()
     try:
         try:
             node = factory()
         except (ConfigError, ValueError) as exc:
             print(f"[ehm] configuration error: {exc}", file=sys.stderr, flush=True)
             return 2
-        ex = make_executor(getattr(node, "executor_kind", executor))
-        ex.add_node(node)
+        poll_period = getattr(node, "poll_period", 0.0) if callable(getattr(node, "poll", None)) else 0.0
+        ex = None
+        if not poll_period:
+            ex = make_executor(getattr(node, "executor_kind", executor))
+            ex.add_node(node)
+        last_check = time.monotonic()
         while rclpy.ok() and not stop["flag"] and not getattr(node, "done", False):
-            ex.spin_once(timeout_sec=0.05)
-        code = int(getattr(node, "exit_code", 0) or 0)
+            if ex is not None:
+                ex.spin_once(timeout_sec=0.05)
+            else:  # a polling node (the recorder): batch takes, no executor, no wake-up per message
+                node.poll()
+                time.sleep(poll_period)
+            if supervisor is not None and time.monotonic() - last_check > SUPERVISOR_CHECK_PERIOD:
+                last_check = time.monotonic()
+                if not _alive(supervisor):
+                    node.get_logger().error(f"supervising runner (pid {supervisor}) is gone: exiting")
+                    code = 4
+                    break
+        code = code or int(getattr(node, "exit_code", 0) or 0)
+        if ex is None:
+            node.poll()   # what arrived since the last take
         close = getattr(node, "close", None)
         if callable(close):
             close()
-        ex.shutdown(timeout_sec=1.0)
+        if ex is not None:
+            ex.shutdown(timeout_sec=1.0)
     finally:
         if node is not None:
             try:

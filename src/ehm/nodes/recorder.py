@@ -6,23 +6,29 @@ Parameters (ros__parameters):
   topics (str[])                topics to record (default: every topic of DESIGN.md and /clock)
   chunk_size (int, 16384)       MCAP chunk size [bytes]; at most one chunk is lost if the node is killed
   compression (str, "zstd")     "zstd" | "none"
+  executor (str, "single")      rclpy executor: "single" or "events" (scripts/run.py passes its --executor)
 
 Message log times are the messages' own header stamps (sim time in lockstep runs), so a bag of a
 lockstep run is reproducible; messages without a header (std_msgs/Bool) get the node clock's time.
 The recorder is outside the lockstep chain: if it fails (disk full, killed) the control loop goes on;
 a write error is logged once and further messages are dropped.
+
+Run as its own process (``run_node``), the recorder does not wake for each message: it takes whatever its
+subscriptions hold every ``poll_period`` seconds (default 10 ms; the 10 s keep-last history on the ehm
+topics covers any lag). At 1 kHz control a run produces 5–6 messages per tick, and the per-message
+wake-ups of an executor-driven recorder cost the lockstep graph about a third of its speed
+(scripts/bench_graph.py). Spun by an executor (the in-process graph) it uses ordinary callbacks.
 """
 
 from __future__ import annotations
 
-import struct
 import sys
 from dataclasses import dataclass
 
 from rclpy.node import Node
 
 from ehm.bag import DEFAULT_CHUNK_SIZE, BagWriter
-from ehm.nodes.common import TOPIC_TYPES, load_config, message_class, node_kwargs, qos, run_node
+from ehm.nodes.common import TOPIC_TYPES, load_config, message_class, node_kwargs, qos, run_node, stamp_ns
 
 #: Types whose CDR payload starts with a builtin_interfaces/Time (a Header's stamp or Clock.clock).
 _STAMP_FIRST = {t for t in TOPIC_TYPES.values() if t != "std_msgs/msg/Bool"}
@@ -36,8 +42,14 @@ class RecorderParams:
     compression: str = "zstd"
     queue_depth: int = 10000
     best_effort: bool = False     # subscribe best effort (needed when the graph publishes best effort)
+    executor: str = "single"
+    poll_period: float = 0.01     # [s] between batch takes when run as its own process (0: callbacks)
 
     def validate(self):
+        if not (self.poll_period >= 0.0 and self.poll_period <= 1.0):
+            raise ValueError(f"poll_period must be in [0, 1] s, got {self.poll_period}")
+        if self.executor not in ("single", "events"):
+            raise ValueError(f"executor must be 'single' or 'events', got {self.executor!r}")
         unknown = [t for t in self.topics if t not in TOPIC_TYPES]
         if unknown:
             raise ValueError(f"topics: unknown topic(s) {unknown}; known: {sorted(TOPIC_TYPES)}")
@@ -45,29 +57,26 @@ class RecorderParams:
             raise ValueError(f"chunk_size must be >= 1024 bytes, got {self.chunk_size}")
 
 
-def stamp_ns(data: bytes) -> int | None:
-    """The leading builtin_interfaces/Time of a CDR payload, in ns (None if too short)."""
-    if len(data) < 12:
-        return None
-    little = data[1] & 0x01
-    sec, nsec = struct.unpack_from("<iI" if little else ">iI", data, 4)
-    return sec * 1_000_000_000 + nsec
-
-
 class RecorderNode(Node):
     def __init__(self, **kwargs):
         super().__init__("recorder", **node_kwargs(**kwargs))
         self.params = load_config(self, RecorderParams)
+        self.executor_kind = self.params.executor
+        self.poll_period = self.params.poll_period
         self.writer = BagWriter(self.params.output, chunk_size=self.params.chunk_size,
                                 compression=self.params.compression)
         self._reported_failure = False
         self._subs = []
+        self._polled = []
         for topic in self.params.topics:
             msgtype = TOPIC_TYPES[topic]
             self.writer.add_topic(topic, msgtype)
-            self._subs.append(self.create_subscription(
-                message_class(msgtype), topic, self._callback(topic, msgtype),
-                qos(self.params.queue_depth, best_effort=self.params.best_effort), raw=True))
+            cb = self._callback(topic, msgtype)
+            sub = self.create_subscription(message_class(msgtype), topic, cb,
+                                           qos(self.params.queue_depth, best_effort=self.params.best_effort),
+                                           raw=True)
+            self._subs.append(sub)
+            self._polled.append((sub, cb))
         self.get_logger().info(f"recording {len(self.params.topics)} topics to {self.params.output}")
 
     def _callback(self, topic: str, msgtype: str):
@@ -82,6 +91,21 @@ class RecorderNode(Node):
                 self.get_logger().error(f"bag writer failed ({self.writer.error}); dropping messages, "
                                         "control is not affected")
         return cb
+
+    def poll(self) -> int:
+        """Take and write every message waiting in the subscriptions (the polling loop of ``run_node``);
+        returns how many. Messages are written topic by topic; the bag's reader orders them by time."""
+        n = 0
+        for sub, cb in self._polled:
+            handle = sub.handle
+            with handle:
+                while True:
+                    taken = handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    cb(taken[0])
+                    n += 1
+        return n
 
     def close(self):
         self.writer.close()
