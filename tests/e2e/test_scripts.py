@@ -110,3 +110,49 @@ def test_killed_recorder_does_not_stop_control_and_bag_is_recoverable(tmp_path):
     # everything up to 1 s before the kill is there (killed_at is a lower bound of the sim time at the kill)
     assert rd.t[-1] >= killed_at - 1.0
     assert np.all(np.diff(rd.t) > 0)
+
+
+def _node_pids(out: Path) -> list[int]:
+    """pids of live processes whose command line names a parameter file under ``out``."""
+    pids = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            state = (d / "stat").read_bytes().split(b")")[-1].split()[0]
+        except OSError:
+            continue
+        if str(out) in cmd and "ehm.nodes." in cmd and state != b"Z":
+            pids.append(int(d.name))
+    return pids
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["sigterm", "sigkill"])
+def test_a_killed_runner_leaves_no_nodes_behind(tmp_path, sig):
+    """SIGTERM stops the nodes like Ctrl-C; after a SIGKILL (nothing to clean up) the nodes notice that
+    their runner is gone and exit by themselves, so no orphan keeps talking on the domain."""
+    out = tmp_path / "run"
+    p = subprocess.Popen([PY, str(ROOT / "scripts" / "run.py"), str(ROOT / "config/scenarios/case1_constrained.yaml"),
+                          "--duration", "120", "--out", str(out), "--quiet"], env=node_env(),
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = out / "logs" / "actuation.log"
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not (log.exists() and b"graph ready" in log.read_bytes()):
+            time.sleep(0.1)
+        assert log.exists() and b"graph ready" in log.read_bytes(), "the run did not start"
+        assert len(_node_pids(out)) == 5
+        p.send_signal(sig)
+        p.wait(timeout=30)
+        deadline = time.monotonic() + 15
+        while _node_pids(out) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert _node_pids(out) == []
+    finally:
+        if p.poll() is None:
+            p.kill()
+        for pid in _node_pids(out):
+            os.kill(pid, signal.SIGKILL)
+    if sig == signal.SIGTERM:
+        assert p.returncode != 0          # interrupted, not a completed run
