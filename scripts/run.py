@@ -37,6 +37,8 @@ def main(argv=None) -> int:
     ap.add_argument("--drop", type=float, default=0.0, metavar="FRACTION",
                     help="fault injection: drop this fraction of the control-topic messages (realtime mode)")
     ap.add_argument("--drop-seed", type=int, default=0, help="seed of the message-loss injection")
+    ap.add_argument("--no-pin", action="store_true",
+                    help="do not pin the actuation and controller nodes to a CPU each (pinned by default)")
     ap.add_argument("--single-process", action="store_true",
                     help="run all nodes in this process on one executor (faster; same results)")
     a = ap.parse_args(argv)
@@ -45,7 +47,7 @@ def main(argv=None) -> int:
         results = run_scenario_file(a.scenario, out=a.out, variants=a.variant, record=not a.no_record,
                                     executor=a.executor, timeout=a.timeout, show_progress=not a.quiet,
                                     overrides=overrides, domain_id=a.domain_id,
-                                    single_process=a.single_process,
+                                    single_process=a.single_process, pin=not a.no_pin,
                                     node_options={"all": {"best_effort": a.best_effort, "drop_fraction": a.drop,
                                                           "drop_seed": a.drop_seed}})
     except (ConfigError, ValueError, FileNotFoundError) as exc:

@@ -67,6 +67,29 @@ def wait_for_conditions(record: bool) -> list[str]:
 NICENESS = {"recorder": 10}
 
 
+def pinned_cpus(pin: bool) -> dict[str, set[int]]:
+    """CPU affinity of the lockstep chain's two processes: the actuation and controller nodes each on a
+    CPU of their own (the first two this process may use), the other nodes free. Measured on 2 cores:
+    case 1 from 2.2× to 2.5–2.6× real time (scripts/bench_graph.py): each hop then wakes a process that
+    is already on its CPU, and the other nodes cannot preempt both. Empty if ``pin`` is False or fewer
+    than two CPUs are available."""
+    if not pin or not hasattr(os, "sched_getaffinity"):
+        return {}
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) < 2:
+        return {}
+    return {"actuation": {cpus[0]}, "controller": {cpus[1]}}
+
+
+def _child_setup(nice: int, cpus: set[int] | None):
+    def setup():
+        if nice:
+            os.nice(nice)
+        if cpus:
+            os.sched_setaffinity(0, cpus)
+    return setup
+
+
 def _terminate(signum, frame):
     raise KeyboardInterrupt(f"signal {signum}")
 
@@ -94,7 +117,7 @@ class GraphRun:
     """One run of the graph (one variant)."""
 
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
-                 domain_id: int | None = None, extra_node_options: dict | None = None):
+                 domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True):
         self.name = name
         self.mapping = mapping
         self.scenario = scenario_from_mapping(mapping)
@@ -107,6 +130,7 @@ class GraphRun:
         self.executor = executor
         self.domain_id = domain_id
         self.extra = extra_node_options or {}
+        self.pin = pin
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs: dict[str, Path] = {}
         #: nodes that did not exit within the grace period after the final SIGINT (killed)
@@ -140,15 +164,16 @@ class GraphRun:
         (self.out / "scenario.yaml").write_text(yaml.safe_dump(self.mapping, sort_keys=False))
         env = node_env(self.domain_id)
         py = python_executable()
+        pins = pinned_cpus(self.pin)
         for node, f in files.items():
             log = self.out / "logs" / f"{node}.log"
             self.logs[node] = log
             fh = open(log, "wb")  # noqa: SIM115 - closed in stop()
-            nice = NICENESS.get(node, 0)
+            nice, cpus = NICENESS.get(node, 0), pins.get(node)
             self.procs[node] = subprocess.Popen(
                 [py, "-m", f"ehm.nodes.{node}", "--ros-args", "--params-file", str(f)],
                 stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True,
-                preexec_fn=(lambda n=nice: os.nice(n)) if nice else None)
+                preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
             fh.close()
 
     def started(self) -> bool:
@@ -297,7 +322,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
                       record: bool = True, executor: str = "events", timeout: float | None = None,
                       show_progress: bool = True, overrides: dict | None = None,
                       domain_id: int | None = None, single_process: bool = False,
-                      node_options: dict | None = None) -> list[RunResult]:
+                      node_options: dict | None = None, pin: bool = True) -> list[RunResult]:
     """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>)."""
     from ehm.sim.scenario import deep_merge
 
@@ -315,7 +340,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
     single = len(runs) == 1
     for v in selected:
         g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
-                     domain_id=domain_id, extra_node_options=node_options)
+                     domain_id=domain_id, extra_node_options=node_options, pin=pin)
         if single_process:
             results.append(g.run_single_process(timeout=timeout))
         else:
