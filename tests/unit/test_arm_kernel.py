@@ -15,27 +15,14 @@ import pytest
 
 import ehm.config as cfg
 from ehm import jit
-from ehm.plant import ForceProfile, LoadSensingParams, WorkingArmDynamics, WorkingArmPlant
-from ehm.plant.arm_dynamics import load_arm
+from ehm.plant import ForceProfile, LoadSensingParams, WorkingArmPlant
 
-HYD = cfg.CONFIG_DIR / "machine" / "wheel_loader_hydraulics.yaml"
-ARM = cfg.CONFIG_DIR / "machine" / "wheel_loader_arm.yaml"
 DT = 1e-3
 
 
 def test_numba_is_installed():
     """numba is pinned in requirements.txt: a missing numba is a broken install, not a reason to skip."""
     assert jit.numba_available(), jit.numba_import_error()
-
-
-@pytest.fixture(scope="module")
-def hyd():
-    return cfg.load(LoadSensingParams, HYD, section="hydraulics")
-
-
-@pytest.fixture(scope="module")
-def dyn():
-    return WorkingArmDynamics(load_arm(ARM))
 
 
 def _commands(k):
@@ -124,7 +111,7 @@ def test_backend_is_validated(hyd, dyn):
     with pytest.raises(ValueError, match="backend"):
         dataclasses.replace(hyd, backend="fortran")
     with pytest.raises(cfg.ConfigError, match="backend"):
-        cfg.from_mapping(LoadSensingParams, {**cfg.load_yaml(HYD)["hydraulics"], "backend": "gpu"}, "hydraulics")
+        cfg.from_mapping(LoadSensingParams, {**cfg.load_yaml(cfg.CONFIG_DIR / "machine" / "wheel_loader_hydraulics.yaml")["hydraulics"], "backend": "gpu"}, "hydraulics")
 
     class Fake:
         names = dyn.names

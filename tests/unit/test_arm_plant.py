@@ -7,24 +7,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-import ehm.config as cfg
-from ehm.plant import ForceProfile, LoadSensingParams, WorkingArmDynamics, WorkingArmPlant
-from ehm.plant.arm_dynamics import load_arm
+from ehm.plant import ForceProfile, WorkingArmPlant
 from ehm.plant.integrators import reference_solution
 
-HYD = cfg.CONFIG_DIR / "machine" / "wheel_loader_hydraulics.yaml"
-ARM = cfg.CONFIG_DIR / "machine" / "wheel_loader_arm.yaml"
 DT = 1e-3
-
-
-@pytest.fixture(scope="module")
-def hyd():
-    return cfg.load(LoadSensingParams, HYD, section="hydraulics")
-
-
-@pytest.fixture(scope="module")
-def dyn():
-    return WorkingArmDynamics(load_arm(ARM))
 
 
 def run(plant, q, seconds):

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 
-from ehm.jit import import_numba
+from ehm.jit import import_numba, njit
 
 #: Largest |z| handled here: m ≈ √(2|z|) and m(m+1) stay far inside int64.
 MAX_NORMALISED_DISTANCE = 1e18
@@ -21,6 +21,24 @@ MAX_NORMALISED_DISTANCE = 1e18
 #: new velocity, acceleration held over the step.
 W_POS, W_VEL, W_VMIN, W_VMAX, W_AMIN, W_AMAX, W_FLOOR, W_OUT_POS, W_OUT_VEL, W_OUT_ACC = range(10)
 WORK_ROWS = 10
+
+
+def _towards(dist, brake, floor_, yd, adi, T, sign):
+    """ẍ_p before the box for a W-normalised distance ``dist`` = |y + T ẏ/2| > 0 still to travel, braking
+    authority ``brake`` (floored) and sign +1 (z > 0) / −1 (z < 0); NaN if |z| exceeds
+    :data:`MAX_NORMALISED_DISTANCE`. (``x + sign·q`` equals ``x − q`` bit for bit when sign = −1.)"""
+    if brake < floor_:
+        brake = floor_
+    tu = T * brake
+    za = dist / (T * tu)
+    if not za <= MAX_NORMALISED_DISTANCE:
+        return math.nan
+    m = int(0.5 * (1.0 + math.sqrt(1.0 + 8.0 * za)))
+    if m * (m - 1) * 0.5 > za:
+        m -= 1
+    elif m * (m + 1) * 0.5 <= za:
+        m += 1
+    return adi - brake * (yd / tu + sign * (za / m + 0.5 * (m - 1)))
 
 
 def filter_step(work, xd, vd, ad, T):
@@ -58,35 +76,13 @@ def filter_step(work, xd, vd, ad, T):
         yd = v - vdi
         zeta = x - xdi + half_t * yd
         if zeta > 0.0:
-            brake = amax - adi
-            if brake < floor_:
-                brake = floor_
-            tu = T * brake
-            za = zeta / (T * tu)
-            if not za <= MAX_NORMALISED_DISTANCE:
-                return False
-            m = int(0.5 * (1.0 + math.sqrt(1.0 + 8.0 * za)))
-            if m * (m - 1) * 0.5 > za:
-                m -= 1
-            elif m * (m + 1) * 0.5 <= za:
-                m += 1
-            a = adi - brake * (yd / tu + (za / m + 0.5 * (m - 1)))
+            a = _towards(zeta, amax - adi, floor_, yd, adi, T, 1.0)
         elif zeta < 0.0:
-            brake = adi - amin
-            if brake < floor_:
-                brake = floor_
-            tu = T * brake
-            za = -zeta / (T * tu)
-            if not za <= MAX_NORMALISED_DISTANCE:
-                return False
-            m = int(0.5 * (1.0 + math.sqrt(1.0 + 8.0 * za)))
-            if m * (m - 1) * 0.5 > za:
-                m -= 1
-            elif m * (m + 1) * 0.5 <= za:
-                m += 1
-            a = adi - brake * (yd / tu - (za / m + 0.5 * (m - 1)))
+            a = _towards(-zeta, adi - amin, floor_, yd, adi, T, -1.0)
         else:
             a = adi - yd / T
+        if a != a:   # NaN from _towards: |z| out of int64 range
+            return False
         lo = (vmin - v) / T
         if lo < amin:
             lo = amin
@@ -111,6 +107,15 @@ def filter_step(work, xd, vd, ad, T):
 
 
 _compiled = {}
+_helpers_compiled = False
+
+
+def _compile_helpers() -> None:
+    """Replace the helpers :func:`filter_step` calls by their numba dispatchers (once, before it compiles)."""
+    global _towards, _helpers_compiled
+    if not _helpers_compiled:
+        (_towards,) = njit(_towards)
+        _helpers_compiled = True
 
 
 def compiled_filter_step(n: int):
@@ -124,5 +129,6 @@ def compiled_filter_step(n: int):
         t = numba.types
         ref = t.UniTuple(t.float64, n)
         sig = t.boolean(t.float64[:, ::1], ref, ref, ref, t.float64)
+        _compile_helpers()
         fn = _compiled[n] = numba.njit(sig, cache=True, fastmath=False, error_model="python")(filter_step)
     return fn

@@ -451,28 +451,6 @@ class NonlinearFilterPlanner:
         self._state[0], self._state[1] = self._pos, self._vel
         return out
 
-    def _step_reference(self, target, target_velocity, target_acceleration):
-        """The Python law (also the fallback of the compiled backend for inputs it does not take: scalars,
-        bad input, extreme distances), which raises the documented errors."""
-        if self._kfn is None:
-            return self._step_python(target, target_velocity, target_acceleration)
-        self._pos, self._vel = self._state.tolist()
-        out = self._step_python(target, target_velocity, target_acceleration)
-        self._state[0], self._state[1] = self._pos, self._vel
-        return out
-
-    def _vec(self, value):
-        """``value`` as a fresh (n,) float64 array, or None if it is not a length-n sequence/array."""
-        tp = type(value)
-        if tp is list or tp is tuple or tp is np.ndarray:
-            try:
-                arr = _array(value, _f64)
-            except (TypeError, ValueError):
-                return None
-            if arr.shape == self._shape:
-                return arr
-        return None
-
     def _step_python(self, target, target_velocity, target_acceleration):
         n = self.n_axes
         xd = _coerce(target, n, "target")

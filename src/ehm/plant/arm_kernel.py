@@ -232,14 +232,22 @@ def _ratio(D, i, q):
     return a * b * math.sin(phi) / math.sqrt(a * a + b * b - 2.0 * a * b * math.cos(phi))
 
 
-def _rhs(y, ext, usat, G, S, D, wk, dy):
-    """Full right-hand side (``WorkingArmPlant._build_rhs``) into dy; returns (ps, q_pump, p_ls)."""
-    n = 3
+def _cylinders_and_circuit(y, usat, G, S, D, wk, dy):
+    """Cylinder positions/velocities from the joints (into wk[5], wk[8]), then the circuit: forces into
+    wk[9] (without external forces), dh/dt into dy; returns (ps, q_pump, p_ls)."""
+    n = S.shape[0]
     xs, vs, forces = wk[5], wk[8], wk[9]
     for i in range(n):
         xs[i] = _xpos(D, i, y[i])
         vs[i] = _ratio(D, i, y[i]) * y[n + i]
-    ps, q_pump, p_ls = _hyd(y, 2 * n, xs, vs, usat, G, S, wk, forces, dy)
+    return _hyd(y, 2 * n, xs, vs, usat, G, S, wk, forces, dy)
+
+
+def _rhs(y, ext, usat, G, S, D, wk, dy):
+    """Full right-hand side (``WorkingArmPlant._build_rhs``) into dy; returns (ps, q_pump, p_ls)."""
+    n = 3
+    forces = wk[9]
+    ps, q_pump, p_ls = _cylinders_and_circuit(y, usat, G, S, D, wk, dy)
     for i in range(n):
         if S[i, S_EXT] != 0.0:
             forces[i] += ext[i]
@@ -328,11 +336,8 @@ def _operating_point(y, ext, usat, G, S, D, wk, dy, out):
     """Forces (without the external ones), head/rod flows and (ps, q_pump, p_ls) at state y into out:
     out[0:n] forces, out[n:2n] head flows, out[2n:3n] rod flows, out[3n:3n+3] (ps, q_pump, p_ls)."""
     n = S.shape[0]
-    xs, vs, forces = wk[5], wk[8], wk[9]
-    for i in range(n):
-        xs[i] = _xpos(D, i, y[i])
-        vs[i] = _ratio(D, i, y[i]) * y[n + i]
-    ps, q_pump, p_ls = _hyd(y, 2 * n, xs, vs, usat, G, S, wk, forces, dy)
+    forces = wk[9]
+    ps, q_pump, p_ls = _cylinders_and_circuit(y, usat, G, S, D, wk, dy)
     for i in range(n):
         out[i] = forces[i]
         out[n + i] = wk[6, i]
@@ -348,11 +353,11 @@ _compiled = False
 def _compile() -> None:
     """Replace the module's kernel functions by their numba dispatchers (once). Compilation itself happens
     at the first call (or is loaded from numba's on-disk cache next to this file)."""
-    global _compiled, _ssqrt, _q_in, _hyd, _xpos, _ratio, _rhs, _advance, _operating_point
+    global _compiled, _ssqrt, _q_in, _hyd, _xpos, _ratio, _cylinders_and_circuit, _rhs, _advance, _operating_point
     if _compiled:
         return
-    (_ssqrt, _q_in, _hyd, _xpos, _ratio, _rhs, _advance, _operating_point) = njit(
-        _ssqrt, _q_in, _hyd, _xpos, _ratio, _rhs, _advance, _operating_point)
+    (_ssqrt, _q_in, _hyd, _xpos, _ratio, _cylinders_and_circuit, _rhs, _advance, _operating_point) = njit(
+        _ssqrt, _q_in, _hyd, _xpos, _ratio, _cylinders_and_circuit, _rhs, _advance, _operating_point)
     _compiled = True
 
 
