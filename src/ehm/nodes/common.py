@@ -189,7 +189,9 @@ def finite_array(values: Sequence[float], n: int, what: str) -> np.ndarray:
     a = np.asarray(list(values), dtype=float)
     if a.size != n:
         raise ValueError(f"{what}: expected {n} values, got {a.size}")
-    if not np.all(np.isfinite(a)):
+    # a finite sum proves every entry finite (cheaper than np.all(np.isfinite) on a few values); an
+    # overflowing sum of finite values falls through to the exact test
+    if not math.isfinite(float(a.sum())) and not np.all(np.isfinite(a)):
         raise ValueError(f"{what}: non-finite value in {a.tolist()}")
     return a
 
@@ -197,6 +199,8 @@ def finite_array(values: Sequence[float], n: int, what: str) -> np.ndarray:
 def reorder(names_msg: Sequence[str], names: Sequence[str], what: str) -> list[int]:
     """Indices mapping the message's name order onto ``names``; ValueError for unknown/missing names."""
     names_msg = list(names_msg)
+    if names_msg == list(names) and len(set(names_msg)) == len(names_msg):
+        return list(range(len(names_msg)))   # the usual case: the same order
     if len(set(names_msg)) != len(names_msg):
         raise ValueError(f"{what}: duplicate names {names_msg}")
     missing = [n for n in names if n not in names_msg]
@@ -308,6 +312,8 @@ def make_executor(kind: str = "single", context=None):
 
 #: How often [s] a node started by the runner checks that the runner is still alive.
 SUPERVISOR_CHECK_PERIOD = 1.0
+#: How often [s] the spin loop asks rclpy whether the context is still valid.
+OK_CHECK_PERIOD = 0.05
 
 
 def _supervisor_pid() -> int | None:
@@ -358,15 +364,21 @@ def run_node(factory, argv: list[str] | None = None, executor: str = "single") -
         if not poll_period:
             ex = make_executor(getattr(node, "executor_kind", executor))
             ex.add_node(node)
-        last_check = time.monotonic()
-        while rclpy.ok() and not stop["flag"] and not getattr(node, "done", False):
+        last_check = last_ok = time.monotonic()
+        monotonic = time.monotonic
+        while not stop["flag"] and not getattr(node, "done", False):
             if ex is not None:
                 ex.spin_once(timeout_sec=0.05)
             else:  # a polling node (the recorder): batch takes, no executor, no wake-up per message
                 node.poll()
                 time.sleep(poll_period)
-            if supervisor is not None and time.monotonic() - last_check > SUPERVISOR_CHECK_PERIOD:
-                last_check = time.monotonic()
+            now = monotonic()
+            if now - last_ok > OK_CHECK_PERIOD:   # rclpy.ok() takes a lock: not once per message
+                last_ok = now
+                if not rclpy.ok():
+                    break
+            if supervisor is not None and now - last_check > SUPERVISOR_CHECK_PERIOD:
+                last_check = now
                 if not _alive(supervisor):
                     node.get_logger().error(f"supervising runner (pid {supervisor}) is gone: exiting")
                     code = 4
