@@ -2,7 +2,7 @@
 """Real-time factor (sim time / wall time) of the lockstep graph at 1 kHz control, with recording,
 per paper case, side by side in one run: separate processes with the events executor (the default of
 scripts/run.py) and with the single-threaded executor, all nodes in one process, and the offline loop
-(no ROS). scripts/bench_graph.py [--duration 3] [--cases case1 case2 arm]
+(no ROS); for reference also the separate processes without CPU pinning and without the recorder. scripts/bench_graph.py [--duration 3] [--cases case1 case2 arm]
 
 The wall time of a graph run is measured from "graph ready" (lockstep start) to the run's end, taken from
 the actuation node's log, so process start-up is excluded; the start-up is reported separately.
@@ -57,8 +57,11 @@ def main(argv=None) -> int:
             offline = a.duration / (time.perf_counter() - t0)
             rtf = {}
             for label, kw in (("processes+events", {"executor": "events"}),
-                              ("processes+single", {"executor": "single"})):
-                g = GraphRun(name, mapping, Path(tmp) / f"{c}_{label}", record=True, **kw)
+                              ("processes+single", {"executor": "single"}),
+                              ("unpinned", {"executor": "events", "pin": False}),
+                              ("no recorder", {"executor": "events", "record": False})):
+                kw = {"record": True, **kw}
+                g = GraphRun(name, mapping, Path(tmp) / f"{c}_{label.replace(' ', '_')}", **kw)
                 t0 = time.perf_counter()
                 res = g.run(show_progress=False)
                 total = time.perf_counter() - t0
@@ -69,12 +72,14 @@ def main(argv=None) -> int:
             res = g.run_single_process()
             rtf["one process+events"] = (a.duration / (time.perf_counter() - t0) if res.ok else float("nan"), 0.0)
             rows.append((c, offline, rtf))
-    print(f"real-time factor (sim s / wall s), {a.duration:g} s of sim time per run, 1 kHz control, recorder on")
+    print(f"real-time factor (sim s / wall s), {a.duration:g} s of sim time per run, 1 kHz control, recorder on "
+          "unless said; the processes are pinned (scripts/run.py's default) unless said")
     print(f"{'case':8s} {'offline loop':>13s} {'processes+events':>17s} {'processes+single':>17s} "
-          f"{'one process':>12s} {'start-up [s]':>13s}")
+          f"{'one process':>12s} {'start-up [s]':>13s} {'| unpinned':>10s} {'no recorder':>12s}")
     for c, off, rtf in rows:
         print(f"{c:8s} {off:13.2f} {rtf['processes+events'][0]:17.2f} {rtf['processes+single'][0]:17.2f} "
-              f"{rtf['one process+events'][0]:12.2f} {rtf['processes+events'][1]:13.1f}")
+              f"{rtf['one process+events'][0]:12.2f} {rtf['processes+events'][1]:13.1f} "
+              f"{rtf['unpinned'][0]:10.2f} {rtf['no recorder'][0]:12.2f}")
     print("target: >= 3x real time for the lockstep graph")
     return 0
 
