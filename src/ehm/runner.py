@@ -31,6 +31,7 @@ import yaml
 from ehm.config import REPO_ROOT
 from ehm.nodes import SUPERVISOR_ENV
 from ehm.rosparams import params_file
+from ehm.sim.build import command_takes_every_state
 from ehm.sim.scenario import expand_variants, load_scenario_mapping, scenario_from_mapping
 
 NODES = ("recorder", "command", "planner", "controller", "actuation")
@@ -52,10 +53,14 @@ class RunResult:
         return not self.died and not self.interrupted and self.exit_codes.get("actuation") == 0
 
 
-def wait_for_conditions(record: bool) -> list[str]:
-    """Subscriber counts the actuation node waits for before the lockstep starts."""
+def wait_for_conditions(record: bool, command_every_state: bool) -> list[str]:
+    """Subscriber counts the actuation node waits for before the lockstep starts. ``command_every_state``:
+    the command node reads the 1 kHz /ehm/cylinder_states (the arm) instead of the planner-tick states
+    (``ehm.sim.build.command_takes_every_state``)."""
     r = 1 if record else 0
-    return [f"/ehm/cylinder_states:{3 + r}", f"/ehm/hydraulics:{1 + r}", f"/ehm/setpoints:{1 + r}",
+    c = 1 if command_every_state else 0
+    return [f"/ehm/cylinder_states:{1 + r + c}", f"/ehm/cylinder_states/planner_rate:{2 - c}",
+            f"/ehm/hydraulics:{1 + r}", f"/ehm/setpoints:{1 + r}",
             f"/ehm/planned:{1 + r}", f"/ehm/valve_commands:{1 + r}"] + \
         ([f"/ehm/controller_state:{r}", f"/clock:{r}", f"/ehm/end_effector/measured:{r}",
           f"/ehm/end_effector/desired:{r}"] if record else [])
@@ -149,7 +154,8 @@ class GraphRun:
             else:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
                 if node == "actuation" and self.scenario.mode == "sim":
-                    opts.setdefault("wait_for", wait_for_conditions(self.record))
+                    opts.setdefault("wait_for", wait_for_conditions(
+                        self.record, command_takes_every_state(self.scenario.plant)))
                 cfg = {"scenario": self.mapping, "node": opts}
             f = pdir / f"{node}.yaml"
             f.write_text(yaml.safe_dump(params_file(node, cfg), sort_keys=False))

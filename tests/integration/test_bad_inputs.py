@@ -151,11 +151,11 @@ class TeleopRig:
         sc = scenario_from_mapping(mapping)
         self.plant = build.build_plant(sc.plant)
         self.names = sc.names
-        self.p_state = drv.pub(TOPICS["cylinder_states"], JointState)
+        self.p_state = drv.pub(node.state_topic, JointState)
         self.p_twist = drv.pub(TOPICS["cmd_vel"], TwistStamped)
         self.setpoints = drv.sub(TOPICS["setpoints"], JointState)
         self.desired = drv.sub(TOPICS["ee_desired"], PoseStamped)
-        wait_connected(ex, drv, node, inputs=(TOPICS["cylinder_states"], TOPICS["cmd_vel"]),
+        wait_connected(ex, drv, node, inputs=(node.state_topic, TOPICS["cmd_vel"]),
                        outputs=(TOPICS["setpoints"], TOPICS["ee_desired"]))
 
     def command_tick(self, i: int) -> None:
@@ -266,9 +266,9 @@ def test_cylinder_states_nan_in_command_node_skips_the_tick():
     core = CommandLayer(build.build_source(sc))
     core.reset(plant.measure())
     with rig(CommandNode, mapping) as (node, drv, ex):
-        ps = drv.pub(TOPICS["cylinder_states"], JointState)
+        ps = drv.pub(node.state_topic, JointState)
         sps = drv.sub(TOPICS["setpoints"], JointState)
-        wait_connected(ex, drv, node, inputs=(TOPICS["cylinder_states"],), outputs=(TOPICS["setpoints"],))
+        wait_connected(ex, drv, node, inputs=(node.state_topic,), outputs=(TOPICS["setpoints"],))
         js, _ = state_msgs(0, sc.names, plant)
         ps.publish(js)
         assert spin_until(ex, lambda: len(sps) >= 1, WAIT)
@@ -315,9 +315,9 @@ def test_setpoints_bad_rejected_plan_stays_at_rest(kind):
     x0 = plant.measure().position
     names, pos, vel = BAD_SETPOINTS[kind]
     with rig(PlannerNode, mapping) as (node, drv, ex):
-        ps, psp = drv.pub(TOPICS["cylinder_states"], JointState), drv.pub(TOPICS["setpoints"], JointState)
+        ps, psp = drv.pub(node.state_topic, JointState), drv.pub(TOPICS["setpoints"], JointState)
         plans = drv.sub(TOPICS["planned"], CylinderTrajectory)
-        wait_connected(ex, drv, node, inputs=(TOPICS["setpoints"], TOPICS["cylinder_states"]),
+        wait_connected(ex, drv, node, inputs=(TOPICS["setpoints"], node.state_topic),
                        outputs=(TOPICS["planned"],))
         n_ticks = 2 * COMMAND_EVERY // PLANNER_EVERY + 1          # two command periods and one more tick
         for i in range(n_ticks):
@@ -343,9 +343,9 @@ def test_setpoint_beyond_stroke_clipped_to_stroke():
     plant = build.build_plant(sc.plant)
     s = stroke(plant)
     with rig(PlannerNode, mapping) as (node, drv, ex):
-        ps, psp = drv.pub(TOPICS["cylinder_states"], JointState), drv.pub(TOPICS["setpoints"], JointState)
+        ps, psp = drv.pub(node.state_topic, JointState), drv.pub(TOPICS["setpoints"], JointState)
         plans = drv.sub(TOPICS["planned"], CylinderTrajectory)
-        wait_connected(ex, drv, node, inputs=(TOPICS["setpoints"], TOPICS["cylinder_states"]),
+        wait_connected(ex, drv, node, inputs=(TOPICS["setpoints"], node.state_topic),
                        outputs=(TOPICS["planned"],))
         n_ticks = 60                                    # 0.6 s: enough to cover the 0.05 m to the end stop
         for i in range(n_ticks):
@@ -373,9 +373,9 @@ def test_setpoint_stamp_backwards_ignored():
     core = PlanningLayer(build.build_planner(sc), sc.names, sc.command.reference_hold, 1.0 / sc.rates.command)
     core.reset(plant.measure())
     with rig(PlannerNode, mapping, {"lockstep_timeout": LOCKSTEP_TIMEOUT}) as (node, drv, ex):
-        ps, psp = drv.pub(TOPICS["cylinder_states"], JointState), drv.pub(TOPICS["setpoints"], JointState)
+        ps, psp = drv.pub(node.state_topic, JointState), drv.pub(TOPICS["setpoints"], JointState)
         plans = drv.sub(TOPICS["planned"], CylinderTrajectory)
-        wait_connected(ex, drv, node, inputs=(TOPICS["setpoints"], TOPICS["cylinder_states"]),
+        wait_connected(ex, drv, node, inputs=(TOPICS["setpoints"], node.state_topic),
                        outputs=(TOPICS["planned"],))
         expected = []
         for i in range(3 * COMMAND_EVERY // PLANNER_EVERY):
@@ -403,9 +403,9 @@ def test_planner_recovers_after_nan_first_state():
     sc = scenario_from_mapping(mapping)
     plant = build.build_plant(sc.plant)
     with rig(PlannerNode, mapping, {"lockstep_timeout": LOCKSTEP_TIMEOUT}) as (node, drv, ex):
-        ps, psp = drv.pub(TOPICS["cylinder_states"], JointState), drv.pub(TOPICS["setpoints"], JointState)
+        ps, psp = drv.pub(node.state_topic, JointState), drv.pub(TOPICS["setpoints"], JointState)
         plans = drv.sub(TOPICS["planned"], CylinderTrajectory)
-        wait_connected(ex, drv, node, inputs=(TOPICS["setpoints"], TOPICS["cylinder_states"]),
+        wait_connected(ex, drv, node, inputs=(TOPICS["setpoints"], node.state_topic),
                        outputs=(TOPICS["planned"],))
         for i in range(6):
             k = i * PLANNER_EVERY

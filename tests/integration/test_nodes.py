@@ -69,7 +69,7 @@ def test_planner_node_matches_core_and_rejects_bad_setpoints():
     with ros_context() as ctx:
         node = PlannerNode(context=ctx, parameter_overrides=parameter_overrides({"scenario": mapping}))
         d = Driver(ctx)
-        ps, psp = d.pub(TOPICS["cylinder_states"], JointState), d.pub(TOPICS["setpoints"], JointState)
+        ps, psp = d.pub(node.state_topic, JointState), d.pub(TOPICS["setpoints"], JointState)
         d.sub(TOPICS["planned"], CylinderTrajectory)
         ex = _spin_setup(ctx, node, d.node)
         assert spin_until(ex, lambda: node.count_subscribers(TOPICS["setpoints"]) >= 1 and
@@ -162,8 +162,10 @@ def test_actuation_node_rejects_bad_commands_and_goes_neutral_without_commands()
         d = Driver(ctx)
         pc = d.pub(TOPICS["valve_commands"], ValveCommand)
         d.sub(TOPICS["cylinder_states"], JointState)
+        d.sub(TOPICS["planner_rate_states"], JointState)
         ex = _spin_setup(ctx, node, d.node)
         states = d.got[TOPICS["cylinder_states"]]
+        slow = d.got[TOPICS["planner_rate_states"]]
         ref = build.build_plant(sc.plant)
         assert spin_until(ex, lambda: len(states) >= 1, 10)
         from ehm.nodes.common import valve_msg
@@ -191,6 +193,12 @@ def test_actuation_node_rejects_bad_commands_and_goes_neutral_without_commands()
         assert list(states[-1].position) == [ref.measure().position[0]]
         assert len(states) == 201
         assert node._errors >= 4
+        # the planner-rate topic: exactly the states of the planner ticks, the same messages
+        every = sc.rates.planner_every
+        assert spin_until(ex, lambda: len(slow) >= 200 // every + 1, 10)
+        at_ticks = [m for m in states if (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // PERIOD_NS % every == 0]
+        assert [(m.header.stamp, list(m.position), list(m.velocity), list(m.effort)) for m in slow] == \
+            [(m.header.stamp, list(m.position), list(m.velocity), list(m.effort)) for m in at_ticks]
         ex.shutdown()
         node.destroy_node()
 
@@ -207,10 +215,10 @@ def test_command_node_setpoints_equal_core():
     with ros_context() as ctx:
         node = CommandNode(context=ctx, parameter_overrides=parameter_overrides({"scenario": mapping}))
         d = Driver(ctx)
-        ps = d.pub(TOPICS["cylinder_states"], JointState)
+        ps = d.pub(node.state_topic, JointState)
         d.sub(TOPICS["setpoints"], JointState)
         ex = _spin_setup(ctx, node, d.node)
-        assert spin_until(ex, lambda: d.node.count_subscribers(TOPICS["cylinder_states"]) >= 1 and
+        assert spin_until(ex, lambda: d.node.count_subscribers(node.state_topic) >= 1 and
                           d.node.count_subscribers(TOPICS["setpoints"]) >= 1, 10)
         sps = d.got[TOPICS["setpoints"]]
         for k in range(0, 500, 10):

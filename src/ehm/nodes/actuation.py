@@ -1,8 +1,9 @@
 """Actuation node: owns the simulated plant; /ehm/valve_commands in, /ehm/cylinder_states,
-/ehm/hydraulics and (lockstep) /clock out.
+/ehm/hydraulics, /ehm/cylinder_states/planner_rate (the states of planner ticks only) and (lockstep)
+/clock out.
 
 Lockstep (scenario mode ``sim``): the node owns time. It waits until the graph is up (``node.wait_for``
-conditions), then publishes /clock and the state of tick k, and advances the plant to k+1 only when the
+conditions), then publishes the state of tick k and /clock, and advances the plant to k+1 only when the
 controller's command stamped t_k has arrived. A command missing for longer than
 ``node.lockstep_timeout`` (wall time, e.g. a dead controller) is replaced by a neutral valve command
 (logged), so the machine goes to its safe state and the run goes on. After the last tick it exits.
@@ -58,6 +59,10 @@ class ActuationNode(Node):
         from sensor_msgs.msg import JointState
 
         self.pub_state = control_publisher(self, JointState, TOPICS["cylinder_states"], self.setup.options)
+        # the same state on planner ticks only: the planner (and the rig's command node) take it from here
+        # in lockstep, so the 1 kHz topic has two readers fewer on the critical path of every tick
+        self.pub_state_slow = self.create_publisher(JointState, TOPICS["planner_rate_states"],
+                                                    qos(best_effort=self.setup.options.best_effort))
         self.pub_hyd = control_publisher(self, HydraulicState, TOPICS["hydraulics"], self.setup.options)
         control_subscription(self, ValveCommand, TOPICS["valve_commands"], self._on_command, self.setup.options)
         from std_msgs.msg import Bool
@@ -96,6 +101,8 @@ class ActuationNode(Node):
         self.pub_state.publish(js)    # the controller waits for these two: publish them first
         self.pub_hyd.publish(hs)
         self._t_wait = time.monotonic()
+        if self.setup.schedule.is_planner_tick(self.k):
+            self.pub_state_slow.publish(js)
         if self.setup.lockstep:
             self.pub_clock.publish(Clock(clock=ns_to_time(ns)))
 
@@ -137,7 +144,7 @@ class ActuationNode(Node):
         acknowledged what this node published, then let the process end."""
         from rclpy.duration import Duration
 
-        for pub in (self.pub_clock, self.pub_state, self.pub_hyd):
+        for pub in (self.pub_clock, self.pub_state, self.pub_hyd, self.pub_state_slow):
             getattr(pub, "_pub", pub).wait_for_all_acked(Duration(seconds=END_ACK_TIMEOUT))
         self.done = True
 

@@ -45,12 +45,15 @@ class CommandNode(Node):
         self.pub_sp = self.create_publisher(JointState, TOPICS["setpoints"], qos())
         self.pub_desired = self.create_publisher(PoseStamped, TOPICS["ee_desired"], qos())
         self.pub_measured = self.create_publisher(PoseStamped, TOPICS["ee_measured"], qos())
-        if self.setup.lockstep and self.layer.kinematics is None:
-            # the rig has no end-effector pose to publish per tick: deserialise the command ticks' states only
-            decimated_subscription(self, JointState, TOPICS["cylinder_states"], self._on_state, self.setup.options,
+        if self.setup.lockstep and not build.command_takes_every_state(sc.plant):
+            # the rig has no tool pose to publish per tick: the planner-tick states, deserialised at command
+            # ticks only (command ticks are planner ticks: the rates have integer ratios)
+            self.state_topic = TOPICS["planner_rate_states"]
+            decimated_subscription(self, JointState, self.state_topic, self._on_state, self.setup.options,
                                    lambda ns: self.setup.schedule.is_command_tick(ns // self.setup.period_ns))
         else:
-            control_subscription(self, JointState, TOPICS["cylinder_states"], self._on_state, self.setup.options)
+            self.state_topic = TOPICS["cylinder_states"]
+            control_subscription(self, JointState, self.state_topic, self._on_state, self.setup.options)
         self.teleop = sc.command.mode == "teleop"
         if self.teleop:
             self.create_subscription(TwistStamped, TOPICS["cmd_vel"], self._on_twist, qos(10))

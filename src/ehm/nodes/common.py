@@ -37,13 +37,16 @@ from ehm.sim.layers import NS_PER_S  # one definition of the tick clock
 #: History depth of the ehm topics' publishers and subscriptions (messages).
 QOS_DEPTH = 10000
 
-#: Topic names of DESIGN.md (default namespace /ehm).
+#: Topic names of DESIGN.md (default namespace /ehm), and one extension (README "Topics").
 TOPICS = {
     "cmd_vel": "/ehm/cmd_vel",
     "setpoints": "/ehm/setpoints",
     "planned": "/ehm/planned",
     "valve_commands": "/ehm/valve_commands",
     "cylinder_states": "/ehm/cylinder_states",
+    # extension: the states of planner ticks only (the same messages), the lockstep input of the planner
+    # and of the rig's command node; not recorded (its content is on /ehm/cylinder_states)
+    "planner_rate_states": "/ehm/cylinder_states/planner_rate",
     "hydraulics": "/ehm/hydraulics",
     "controller_state": "/ehm/controller_state",
     "ee_desired": "/ehm/end_effector/desired",

@@ -17,7 +17,7 @@ import numpy as np
 from rclpy.node import Node
 
 from ehm.command import Setpoint
-from ehm.nodes.common import (TOPICS, control_publisher, control_subscription, decimated_subscription, finite_array, measurement_from_msgs, node_config,
+from ehm.nodes.common import (TOPICS, control_publisher, control_subscription, finite_array, measurement_from_msgs, node_config,
                               node_kwargs, planned_msg, qos, reorder, run_node, time_to_ns)
 from ehm.nodes.graph import node_setup
 from ehm.nodes.lockstep import TickInputs
@@ -42,11 +42,10 @@ class PlannerNode(Node):
         from sensor_msgs.msg import JointState
 
         self.pub = control_publisher(self, CylinderTrajectory, TOPICS["planned"], self.setup.options)
-        if self.setup.lockstep:  # only the states of planner ticks are used: deserialise just those
-            decimated_subscription(self, JointState, TOPICS["cylinder_states"], self._on_state, self.setup.options,
-                                   lambda ns: self.setup.schedule.is_planner_tick(ns // self.setup.period_ns))
-        else:
-            control_subscription(self, JointState, TOPICS["cylinder_states"], self._on_state, self.setup.options)
+        #: where the measured states come from: in lockstep only planner ticks' states are used, and the
+        #: actuation node publishes just those on a topic of their own
+        self.state_topic = TOPICS["planner_rate_states"] if self.setup.lockstep else TOPICS["cylinder_states"]
+        control_subscription(self, JointState, self.state_topic, self._on_state, self.setup.options)
         self.create_subscription(JointState, TOPICS["setpoints"], self._on_setpoint, qos())
         from std_msgs.msg import Bool
 

@@ -45,6 +45,12 @@ def build_arm_dynamics(cfg: PlantConfig):
     return WorkingArmDynamics(load_arm(resolve_path(cfg.machine)))
 
 
+def command_takes_every_state(cfg: PlantConfig) -> bool:
+    """Whether the command layer needs the measured state of every control tick: the arm's does (it
+    publishes the measured tool pose at control rate); the rig's only at its own ticks."""
+    return cfg.kind == "arm"
+
+
 def build_kinematics(cfg: PlantConfig):
     """Arm kinematics for the command layer (None for the single-cylinder rig)."""
     if cfg.kind != "arm":
