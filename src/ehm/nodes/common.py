@@ -130,9 +130,8 @@ def decimated_subscription(node, msgtype, topic: str, callback, options, accept)
     """A control-topic subscription that deserialises only the messages whose header stamp [ns] passes
     ``accept(stamp_ns)`` and hands those to ``callback(msg)``.
 
-    The others cost a raw-bytes callback and a 12-byte stamp read instead of a full Python message:
-    the planner and command nodes take the 1 kHz /ehm/cylinder_states only at their own 100 Hz / 20 Hz
-    ticks in lockstep. A payload too short to hold a stamp is handed to ``callback`` as well (its
+    The others cost a raw-bytes callback and a 12-byte stamp read instead of a full Python message (the
+    rig's command node reads the planner-tick states at its own, slower ticks in lockstep). A payload too short to hold a stamp is handed to ``callback`` as well (its
     deserialisation error surfaces there, as for an ordinary subscription)."""
     from rclpy.serialization import deserialize_message
 

@@ -15,9 +15,11 @@ a write error is logged once and further messages are dropped.
 
 Run as its own process (``run_node``), the recorder does not wake for each message: it takes whatever its
 subscriptions hold every ``poll_period`` seconds (default 10 ms; the 10 s keep-last history on the ehm
-topics covers any lag). At 1 kHz control a run produces 5–6 messages per tick, and the per-message
-wake-ups of an executor-driven recorder cost the lockstep graph about a third of its speed
-(scripts/bench_graph.py). Spun by an executor (the in-process graph) it uses ordinary callbacks.
+topics covers any lag). At 1 kHz control a run produces 5–6 messages per tick; with the per-message
+wake-ups of an executor-driven recorder the lockstep graph ran about 20 % slower (case 1: 1.7× instead of
+2.1× real time when this was introduced, scripts/bench_graph.py). Spun by an executor (the in-process
+graph) it uses ordinary callbacks; ``executor`` then names the executor kind of its own process when
+``poll_period`` is 0.
 """
 
 from __future__ import annotations
@@ -66,8 +68,7 @@ class RecorderNode(Node):
         self.writer = BagWriter(self.params.output, chunk_size=self.params.chunk_size,
                                 compression=self.params.compression)
         self._reported_failure = False
-        self._subs = []
-        self._polled = []
+        self._subs = []   # (subscription, callback) per topic
         for topic in self.params.topics:
             msgtype = TOPIC_TYPES[topic]
             self.writer.add_topic(topic, msgtype)
@@ -75,8 +76,7 @@ class RecorderNode(Node):
             sub = self.create_subscription(message_class(msgtype), topic, cb,
                                            qos(self.params.queue_depth, best_effort=self.params.best_effort),
                                            raw=True)
-            self._subs.append(sub)
-            self._polled.append((sub, cb))
+            self._subs.append((sub, cb))
         self.get_logger().info(f"recording {len(self.params.topics)} topics to {self.params.output}")
 
     def _callback(self, topic: str, msgtype: str):
@@ -96,7 +96,7 @@ class RecorderNode(Node):
         """Take and write every message waiting in the subscriptions (the polling loop of ``run_node``);
         returns how many. Messages are written topic by topic; the bag's reader orders them by time."""
         n = 0
-        for sub, cb in self._polled:
+        for sub, cb in self._subs:
             handle = sub.handle
             with handle:
                 while True:
