@@ -166,6 +166,17 @@ def test_sample_returns_discrete_setpoint():
     src.reset([0.2])
 
 
+def _changed(base: dict, change: dict) -> dict:
+    """``base`` with ``change`` applied; a value of None removes the key."""
+    m = dict(base)
+    for k, v in change.items():
+        if v is None:
+            m.pop(k)
+        else:
+            m[k] = v
+    return m
+
+
 @pytest.mark.parametrize("change, key", [
     ({"peak_velocity": None}, "peak_velocity"),
     ({"positions": [0.1, 0.6]}, "positions[1]"),
@@ -179,14 +190,8 @@ def test_sample_returns_discrete_setpoint():
     ({"bogus": 1.0}, "bogus"),
 ])
 def test_point_to_point_validation_names_the_key(change, key):
-    m = dict(CASE1)
-    for k, v in change.items():
-        if v is None:
-            m.pop(k)
-        else:
-            m[k] = v
     with pytest.raises(ConfigError) as err:
-        source(m)
+        source(_changed(CASE1, change))
     assert key in str(err.value)
 
 
@@ -198,14 +203,8 @@ def test_point_to_point_validation_names_the_key(change, key):
     ({"positions": [0.1, 0.2]}, "positions"),
 ])
 def test_sine_validation_names_the_key(change, key):
-    m = dict(CASE2)
-    for k, v in change.items():
-        if v is None:
-            m.pop(k)
-        else:
-            m[k] = v
     with pytest.raises(ConfigError) as err:
-        source(m)
+        source(_changed(CASE2, change))
     assert key in str(err.value)
 
 

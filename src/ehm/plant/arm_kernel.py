@@ -27,6 +27,7 @@ import numpy as np
 
 from ehm.jit import njit
 from ehm.plant.load_sensing import _BISECTION_ITERATIONS, _BISECTION_TOLERANCE, STATES_PER_SECTION
+from ehm.plant.valve import signed_sqrt as _ssqrt  # plain math: numba compiles it as it is
 
 # ---- global parameter indices (G)
 G_DPC, G_TAU_C, G_BAND, G_TAU_P, G_QMAX, G_BETA, G_PT, G_DLT = range(8)
@@ -48,16 +49,6 @@ D_DAMP = 27          # 3 entries
 N_D = 30
 #: Scratch rows per section used inside the right-hand side.
 _WK_ROWS = 10
-
-
-def _ssqrt(dp, delta):
-    """:func:`ehm.plant.valve.signed_sqrt` (same branches and operations)."""
-    if dp >= delta:
-        return math.sqrt(dp)
-    if dp <= -delta:
-        return -math.sqrt(-dp)
-    r = dp / delta
-    return dp / math.sqrt(delta) * (5.0 - r * r) * 0.25
 
 
 def _q_in(i, ps, pload, kmi, y, off, tau_c, dpc, dlt):

@@ -32,6 +32,7 @@ import numpy as np
 from ehm.kinematics.geometry import CylinderGeometry
 from ehm.plant.force_profile import ForceProfile
 from ehm.plant.integrators import rk4_steps6
+from ehm.plant.chamber import chamber_pressure_rates, end_stop_force
 from ehm.plant.valve import SpoolDynamicsParams, effective_opening, signed_sqrt
 from ehm.signals import CylinderMeasurement
 
@@ -296,7 +297,6 @@ class ValveControlledCylinder:
         es = p.end_stops
         A1, A2, L = g.head_area, g.rod_area, g.stroke
         V01, V02 = p.dead_volume_head, p.dead_volume_rod
-        V1min, V2min = 0.5 * V01, 0.5 * V02
         beta, Ci, m_inv = p.bulk_modulus, p.leakage, 1.0 / p.mass
         b, Fc, vc_inv, Fl = p.viscous_friction, p.coulomb_friction, 1.0 / p.coulomb_velocity, p.constant_load
         kq1, kq2, Ps, Pr = v.kq1, v.kq2, v.supply_pressure, v.tank_pressure
@@ -315,6 +315,7 @@ class ValveControlledCylinder:
         kes, ces = es.stiffness, es.damping
         fp = self.force_profile
         tanh = math.tanh
+        end_stop, chamber_rates = end_stop_force, chamber_pressure_rates
 
         def rhs(t, s):
             x, xd, p1, p2, xv, xvd = s
@@ -347,34 +348,10 @@ class ValveControlledCylinder:
             if fp is not None:
                 f += fp(t)
             if stops:
-                if x < 0.0:
-                    fs = -kes * x - ces * xd
-                    if fs > 0.0:
-                        f += fs
-                elif x > L:
-                    fs = -kes * (x - L) - ces * xd
-                    if fs < 0.0:
-                        f += fs
-            # chambers
-            V1 = V01 + A1 * x
-            V2 = V02 + A2 * (L - x)
-            if V1 < V1min:
-                V1 = V1min
-            if V2 < V2min:
-                V2 = V2min
-            ql = Ci * (p1 - p2)
-            qa = q1 - A1 * xd - ql
-            qb = -q2 + A2 * xd + ql
-            if lim:
-                if p1 > pcrack:
-                    qa -= krel * (p1 - pcrack)
-                if p2 > pcrack:
-                    qb -= krel * (p2 - pcrack)
-                if (p1 <= pmin and qa < 0.0) or (p1 >= pmax and qa > 0.0):
-                    qa = 0.0
-                if (p2 <= pmin and qb < 0.0) or (p2 >= pmax and qb > 0.0):
-                    qb = 0.0
-            return (xd, f * m_inv, beta / V1 * qa, beta / V2 * qb, dxv, dxvd)
+                f += end_stop(x, xd, L, kes, ces)
+            dp1, dp2 = chamber_rates(p1, p2, x, xd, q1, q2, A1, A2, L, V01, V02, Ci, beta, lim, pmin, pmax,
+                                     pcrack, krel)
+            return (xd, f * m_inv, dp1, dp2, dxv, dxvd)
 
         return rhs
 

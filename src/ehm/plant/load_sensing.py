@@ -37,6 +37,7 @@ from typing import Sequence
 
 from ehm.jit import check_backend
 from ehm.kinematics.geometry import CylinderGeometry
+from ehm.plant.chamber import chamber_pressure_rates, end_stop_force
 from ehm.plant.cylinder import EndStopParams, PressureLimitParams, SensorParams
 from ehm.plant.valve import SpoolDynamicsParams, signed_sqrt
 
@@ -308,6 +309,7 @@ class LoadSensingCircuit:
         pmax_pump = pump.max_pressure
         margin = pump.margin
         tanh = math.tanh
+        end_stop, chamber_rates = end_stop_force, chamber_pressure_rates
         rng = range(n)
 
         def hyd(t, xs, vs, h, aux=False):
@@ -421,36 +423,10 @@ class LoadSensingCircuit:
                 # forces
                 f = A1 * p1 - A2 * p2 - b * xd - Fc * tanh(xd * vci)
                 if stops:
-                    if x < 0.0:
-                        fs = -kes * x - ces * xd
-                        if fs > 0.0:
-                            f += fs
-                    elif x > L:
-                        fs = -kes * (x - L) - ces * xd
-                        if fs < 0.0:
-                            f += fs
+                    f += end_stop(x, xd, L, kes, ces)
                 forces[i] = f
-                # chambers
-                V1 = V01 + A1 * x
-                V2 = V02 + A2 * (L - x)
-                if V1 < 0.5 * V01:
-                    V1 = 0.5 * V01
-                if V2 < 0.5 * V02:
-                    V2 = 0.5 * V02
-                ql = Ci * (p1 - p2)
-                qa = q1 - A1 * xd - ql
-                qb = -q2 + A2 * xd + ql
-                if lim:
-                    if p1 > pcrack:
-                        qa -= krel * (p1 - pcrack)
-                    if p2 > pcrack:
-                        qb -= krel * (p2 - pcrack)
-                    if (p1 <= pmin and qa < 0.0) or (p1 >= pmax and qa > 0.0):
-                        qa = 0.0
-                    if (p2 <= pmin and qb < 0.0) or (p2 >= pmax and qb > 0.0):
-                        qb = 0.0
-                dh[j] = beta / V1 * qa
-                dh[j + 1] = beta / V2 * qb
+                dh[j], dh[j + 1] = chamber_rates(p1, p2, x, xd, q1, q2, A1, A2, L, V01, V02, Ci, beta, lim,
+                                                 pmin, pmax, pcrack, krel)
                 q_heads[i] = q1
                 q_rods[i] = q2
             if tau_p > 0.0:
