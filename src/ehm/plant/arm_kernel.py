@@ -10,7 +10,8 @@ pieces into one numba function per control period, so that the 3-cylinder arm ru
 the order of every floating-point operation and calls the same libm functions, and numba compiles without
 ``fastmath`` (no re-association, no contraction into FMA), so the two backends give the same bits; the
 tests in ``tests/unit/test_arm_kernel.py`` check that over whole excitations, end stops, relief, flow
-saturation and lags included.
+saturation and lags included. The plain-float helpers both share (:func:`ehm.plant.valve.signed_sqrt`,
+:mod:`ehm.plant.chamber`) are compiled as they are rather than copied.
 
 Parameters are packed into three float arrays (globals ``G``, sections ``S`` one row per section,
 mechanics ``D``) by :class:`ArmKernel`; the column indices are the module constants below.
@@ -26,6 +27,8 @@ import math
 import numpy as np
 
 from ehm.jit import njit
+from ehm.plant.chamber import chamber_pressure_rates as _chamber_pressure_rates
+from ehm.plant.chamber import end_stop_force as _end_stop_force
 from ehm.plant.load_sensing import _BISECTION_ITERATIONS, _BISECTION_TOLERANCE, STATES_PER_SECTION
 from ehm.plant.valve import signed_sqrt as _ssqrt  # plain math: numba compiles it as it is
 
@@ -175,35 +178,10 @@ def _hyd(y, off, xs, vs, usat, G, S, wk, forces, dy):
             dy[j + 4] = (target - s) / tau_c
         f = A1 * p1 - A2 * p2 - b * xd - Fc * math.tanh(xd * vci)
         if stops:
-            if x < 0.0:
-                fs = -kes * x - ces * xd
-                if fs > 0.0:
-                    f += fs
-            elif x > L:
-                fs = -kes * (x - L) - ces * xd
-                if fs < 0.0:
-                    f += fs
+            f += _end_stop_force(x, xd, L, kes, ces)
         forces[i] = f
-        V1 = V01 + A1 * x
-        V2 = V02 + A2 * (L - x)
-        if V1 < 0.5 * V01:
-            V1 = 0.5 * V01
-        if V2 < 0.5 * V02:
-            V2 = 0.5 * V02
-        ql = Ci * (p1 - p2)
-        qa = q1 - A1 * xd - ql
-        qb = -q2 + A2 * xd + ql
-        if lim:
-            if p1 > pcrack:
-                qa -= krel * (p1 - pcrack)
-            if p2 > pcrack:
-                qb -= krel * (p2 - pcrack)
-            if (p1 <= pmin and qa < 0.0) or (p1 >= pmax and qa > 0.0):
-                qa = 0.0
-            if (p2 <= pmin and qb < 0.0) or (p2 >= pmax and qb > 0.0):
-                qb = 0.0
-        dy[j] = beta / V1 * qa
-        dy[j + 1] = beta / V2 * qb
+        dy[j], dy[j + 1] = _chamber_pressure_rates(p1, p2, x, xd, q1, q2, A1, A2, L, V01, V02, Ci, beta, lim,
+                                                   pmin, pmax, pcrack, krel)
         q_heads[i] = q1
         q_rods[i] = q2
     dy[off + 5 * n] = (p_set - pp) / tau_p if tau_p > 0.0 else 0.0
@@ -344,11 +322,14 @@ _compiled = False
 def _compile() -> None:
     """Replace the module's kernel functions by their numba dispatchers (once). Compilation itself happens
     at the first call (or is loaded from numba's on-disk cache next to this file)."""
-    global _compiled, _ssqrt, _q_in, _hyd, _xpos, _ratio, _cylinders_and_circuit, _rhs, _advance, _operating_point
+    global _compiled, _ssqrt, _end_stop_force, _chamber_pressure_rates, _q_in, _hyd, _xpos, _ratio
+    global _cylinders_and_circuit, _rhs, _advance, _operating_point
     if _compiled:
         return
-    (_ssqrt, _q_in, _hyd, _xpos, _ratio, _cylinders_and_circuit, _rhs, _advance, _operating_point) = njit(
-        _ssqrt, _q_in, _hyd, _xpos, _ratio, _cylinders_and_circuit, _rhs, _advance, _operating_point)
+    (_ssqrt, _end_stop_force, _chamber_pressure_rates, _q_in, _hyd, _xpos, _ratio, _cylinders_and_circuit, _rhs,
+     _advance, _operating_point) = njit(
+        _ssqrt, _end_stop_force, _chamber_pressure_rates, _q_in, _hyd, _xpos, _ratio, _cylinders_and_circuit,
+        _rhs, _advance, _operating_point)
     _compiled = True
 
 
