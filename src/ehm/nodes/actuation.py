@@ -31,7 +31,9 @@ from ehm.nodes.graph import node_setup
 from ehm.runner import PROGRESS_PREFIX
 from ehm.sim import build
 
-
+#: Sim time [s] between two progress lines (the runner's progress display and fault-injection hooks
+#: read them, so they also set how precisely a hook can act at a given sim time).
+PROGRESS_PERIOD = 0.1
 #: Longest wait [s] at the end of a run for the subscribers to acknowledge the last messages.
 END_ACK_TIMEOUT = 2.0
 #: Ticks advanced per watchdog call (every 20 ms wall) once the controller is presumed dead (lockstep).
@@ -79,7 +81,7 @@ class ActuationNode(Node):
         self._last_cmd = None          # realtime: (command array, wall time)
         self._errors = 0
         self._controller_dead = False
-        self._progress_every = max(1, int(round(0.5 / self.dt)))
+        self._progress_every = max(1, int(round(PROGRESS_PERIOD / self.dt)))
         if self.setup.lockstep:
             self.create_timer(0.02, self._lockstep_watch)
         else:
