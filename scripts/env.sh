@@ -17,5 +17,9 @@ export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # use distinct ROS_DOMAIN_IDs for runs that must not see each other.)
 export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
+# The graph's Fast DDS tuning (config/middleware/fastdds_profiles.xml) unless one is set already.
+if [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ] && [ -z "${FASTDDS_DEFAULT_PROFILES_FILE:-}" ]; then
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$_ehm_root/config/middleware/fastdds_profiles.xml"
+fi
 export EHM_ROOT="$_ehm_root"
 unset _ehm_root

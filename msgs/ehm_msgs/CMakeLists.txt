@@ -3,6 +3,7 @@ project(ehm_msgs)
 
 find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
+find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
 
 # The ros-jazzy-* PyPI wheels export CMake targets whose INTERFACE_INCLUDE_DIRECTORIES name the include
@@ -30,7 +31,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ValveCommand.msg"
   "msg/HydraulicState.msg"
   "msg/ControllerState.msg"
-  DEPENDENCIES std_msgs
+  "msg/CylinderStateBatch.msg"
+  DEPENDENCIES builtin_interfaces std_msgs
 )
 
 ehm_prune_missing_includes()

@@ -27,7 +27,7 @@ import yaml
 from ehm.config import REPO_ROOT
 
 #: ehm_msgs message names (package-relative), in dependency order.
-EHM_MSGS = ("CylinderTrajectory", "ValveCommand", "HydraulicState", "ControllerState")
+EHM_MSGS = ("CylinderTrajectory", "ValveCommand", "HydraulicState", "ControllerState", "CylinderStateBatch")
 #: Default chunk size of the MCAP writer [bytes] (crash safety: at most one chunk is lost).
 DEFAULT_CHUNK_SIZE = 16 * 1024
 #: Sentinel "infinite" duration used by ROS for unset QoS times.

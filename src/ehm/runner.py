@@ -31,7 +31,6 @@ import yaml
 from ehm.config import REPO_ROOT
 from ehm.nodes import SUPERVISOR_ENV
 from ehm.rosparams import params_file
-from ehm.sim.build import command_takes_every_state
 from ehm.sim.scenario import expand_variants, load_scenario_mapping, scenario_from_mapping
 
 NODES = ("recorder", "command", "planner", "controller", "actuation")
@@ -53,14 +52,18 @@ class RunResult:
         return not self.died and not self.interrupted and self.exit_codes.get("actuation") == 0
 
 
-def wait_for_conditions(record: bool, command_every_state: bool) -> list[str]:
-    """Subscriber counts the actuation node waits for before the lockstep starts. ``command_every_state``:
-    the command node reads the 1 kHz /ehm/cylinder_states (the arm) instead of the planner-tick states
-    (``ehm.sim.build.command_takes_every_state``)."""
+def wait_for_conditions(record: bool, scenario) -> list[str]:
+    """Subscriber counts the actuation node waits for before the lockstep starts, for a Scenario: the
+    command node reads the state batches where it needs every state (the arm,
+    ``ehm.sim.build.command_takes_every_state``) besides the planner-tick states; the controller reads
+    /ehm/hydraulics only if its law reads pressures (``ehm.sim.build.controller_reads_pressures``)."""
+    from ehm.sim.build import build_controller, command_takes_every_state, controller_reads_pressures
+
     r = 1 if record else 0
-    c = 1 if command_every_state else 0
-    return [f"/ehm/cylinder_states:{1 + r + c}", f"/ehm/cylinder_states/planner_rate:{2 - c}",
-            f"/ehm/hydraulics:{1 + r}", f"/ehm/setpoints:{1 + r}",
+    c = 1 if command_takes_every_state(scenario.plant) else 0
+    h = 1 if controller_reads_pressures(build_controller(scenario)) else 0
+    return [f"/ehm/cylinder_states:{1 + r}", "/ehm/cylinder_states/planner_rate:2",
+            f"/ehm/cylinder_states/batch:{c}", f"/ehm/hydraulics:{h + r}", f"/ehm/setpoints:{1 + r}",
             f"/ehm/planned:{1 + r}", f"/ehm/valve_commands:{1 + r}"] + \
         ([f"/ehm/controller_state:{r}", f"/clock:{r}", f"/ehm/end_effector/measured:{r}",
           f"/ehm/end_effector/desired:{r}"] if record else [])
@@ -99,6 +102,10 @@ def _terminate(signum, frame):
     raise KeyboardInterrupt(f"signal {signum}")
 
 
+#: Fast DDS XML defaults of the graph's processes (see the file's comment), unless the user sets their own.
+FASTDDS_PROFILES = REPO_ROOT / "config" / "middleware" / "fastdds_profiles.xml"
+
+
 def node_env(domain_id: int | None = None) -> dict:
     env = os.environ.copy()
     # The child must run its own ros-wheels bootstrap with this venv's libraries (ROS_WHEELS.md).
@@ -109,6 +116,8 @@ def node_env(domain_id: int | None = None) -> dict:
         env["ROS_DOMAIN_ID"] = str(domain_id)
     env.setdefault("ROS_DOMAIN_ID", "42")
     env["PYTHONUNBUFFERED"] = "1"
+    if not env.get("FASTRTPS_DEFAULT_PROFILES_FILE") and not env.get("FASTDDS_DEFAULT_PROFILES_FILE"):
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(FASTDDS_PROFILES)   # the graph's middleware tuning
     env[SUPERVISOR_ENV] = str(os.getpid())   # the nodes exit if this supervisor disappears (ehm.nodes.common)
     return env
 
@@ -154,8 +163,7 @@ class GraphRun:
             else:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
                 if node == "actuation" and self.scenario.mode == "sim":
-                    opts.setdefault("wait_for", wait_for_conditions(
-                        self.record, command_takes_every_state(self.scenario.plant)))
+                    opts.setdefault("wait_for", wait_for_conditions(self.record, self.scenario))
                 cfg = {"scenario": self.mapping, "node": opts}
             f = pdir / f"{node}.yaml"
             f.write_text(yaml.safe_dump(params_file(node, cfg), sort_keys=False))

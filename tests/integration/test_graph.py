@@ -70,6 +70,12 @@ def test_arm_graph_equals_offline_loop(tmp_path):
     assert np.array_equal(rd.x, off.x) and np.array_equal(rd.p_head, off.p_head)
     assert np.array_equal(rd.pose_measured[:, :2], off.pose_measured[:, :2])
     assert rd.tipping_moment.size == rd.t.size and np.all(rd.tipping_moment < 0)   # stands
+    # the command node takes the poses' states from the batches: one measured pose per state, same stamps
+    stamps = {"/ehm/cylinder_states": [], "/ehm/end_effector/measured": []}
+    for topic, _, _, msg in read_messages(tmp_path / "bag", topics=stamps):
+        stamps[topic].append(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec)
+    assert len(stamps["/ehm/cylinder_states"]) == rd.t.size
+    assert stamps["/ehm/end_effector/measured"] == stamps["/ehm/cylinder_states"]
 
 
 def test_teleop_in_real_time_moves_the_tool_forward():
@@ -137,3 +143,40 @@ def test_teleop_in_real_time_moves_the_tool_forward():
     assert 0.02 < x1 - x0 < 0.25, (x0, x1)
     assert abs(z1 - z0) < 0.01, (z0, z1)
     assert abs(x1 - xd) < 3e-3 and abs(z1 - zd) < 3e-3, ((x1, z1), (xd, zd))
+
+
+@pytest.mark.parametrize("name, variant", [("case1_constrained", None), ("arm_square", "C1"),
+                                           ("arm_square", "C3")])
+def test_start_conditions_are_exactly_the_graphs_subscriptions(tmp_path, name, variant):
+    """The actuation node starts the lockstep when the subscriber counts of its wait_for list are reached:
+    each count must be what the graph's nodes really subscribe (fewer would start the run before a node
+    listens; more would never start it), for the rig (ARC reads /ehm/hydraulics) and the arm (the
+    lightweight and open-loop laws do not; the command node reads the state batches)."""
+    import time
+
+    import rclpy
+
+    from ehm.nodes.inprocess import build_graph
+
+    mapping = _run(name, variant, 0.5)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        nodes = build_graph(mapping, tmp_path / "bag", context=ctx)
+        want = {w.rpartition(":")[0]: int(w.rpartition(":")[2]) for w in nodes["actuation"].setup.options.wait_for}
+        act = nodes["actuation"]
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(act.count_subscribers(t) < c for t, c in want.items()):
+            time.sleep(0.05)
+        time.sleep(0.3)     # late discoveries would show up as extra subscribers
+        assert {t: act.count_subscribers(t) for t in want} == want
+        if name == "arm_square":
+            assert want["/ehm/hydraulics"] == 1 and want["/ehm/cylinder_states/batch"] == 1
+        else:
+            assert want["/ehm/hydraulics"] == 2 and want["/ehm/cylinder_states/batch"] == 0
+        for n in nodes.values():
+            if hasattr(n, "close"):
+                n.close()
+            n.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -14,7 +14,7 @@ pytestmark = pytest.mark.ros
 
 def _samples():
     from builtin_interfaces.msg import Time
-    from ehm_msgs.msg import ControllerState, CylinderTrajectory, HydraulicState, ValveCommand
+    from ehm_msgs.msg import ControllerState, CylinderStateBatch, CylinderTrajectory, HydraulicState, ValveCommand
     from std_msgs.msg import Header
 
     h = Header(stamp=Time(sec=3, nanosec=250_000_000), frame_id="base_link")
@@ -35,6 +35,10 @@ def _samples():
             reference_velocity=[0.2], position_error=[1e-5], velocity_error=[-1e-4], command=[0.3],
             saturated=[False], parameter_names=["theta1", "theta2"], parameter_estimates=[0.01, 2.0],
             load_force_estimate=[-1000.0]),
+        "CylinderStateBatch": CylinderStateBatch(
+            header=h, name=names, stamp=[Time(sec=3, nanosec=249_000_000), h.stamp],
+            position=[0.1, 0.2, 0.3, 0.11, 0.21, 0.31], velocity=[0.01, 0.0, -0.01] * 2,
+            effort=[1e4, -2e4, 3e4] * 2),
     }
 
 
@@ -44,6 +48,9 @@ def _fields_equal(a, b) -> bool:
         va, vb = getattr(a, name), getattr(b, name, None)
         if hasattr(va, "get_fields_and_field_types"):
             if not _fields_equal(va, vb):
+                return False
+        elif isinstance(va, (list, tuple)) and va and hasattr(va[0], "get_fields_and_field_types"):
+            if len(va) != len(vb) or not all(_fields_equal(x, y) for x, y in zip(va, vb)):
                 return False
         elif isinstance(va, (list, tuple)) or hasattr(va, "tolist"):
             la = list(va.tolist() if hasattr(va, "tolist") else va)
@@ -58,7 +65,8 @@ def _fields_equal(a, b) -> bool:
     return True
 
 
-@pytest.mark.parametrize("msg_name", ["CylinderTrajectory", "ValveCommand", "HydraulicState", "ControllerState"])
+@pytest.mark.parametrize("msg_name", ["CylinderTrajectory", "ValveCommand", "HydraulicState", "ControllerState",
+                                      "CylinderStateBatch"])
 def test_round_trip_between_two_nodes(msg_name):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -139,3 +147,48 @@ def test_every_message_through_an_mcap_bag(tmp_path):
     assert list(decoded["HydraulicState"].head_pressure) == [5e6, 6e6, 7e6]
     assert decoded["ControllerState"].controller == "arc"
     assert list(decoded["CylinderTrajectory"].velocity_max) == [0.25] * 3
+
+
+def test_state_batch_gathers_states_and_validates():
+    """StateBatch -> CylinderStateBatch -> batch_measurements gives back every state, in the reader's name
+    order; malformed batches are ValueErrors naming the problem."""
+    import numpy as np
+    from ehm_msgs.msg import CylinderStateBatch
+
+    from ehm.nodes.common import StateBatch, batch_measurements, joint_state_msg
+
+    names = ["boom", "arm", "tilt"]
+    batch = StateBatch(names)
+    with pytest.raises(ValueError, match="empty"):
+        batch.message()
+    states = [(k * 1_000_000, [0.1 + k, 0.2, 0.3], [0.01 * k, 0.0, -0.01], [1.0, 2.0, 3.0]) for k in range(1, 4)]
+    for ns, x, v, f in states:
+        batch.add(ns, joint_state_msg(ns, names, x, v, f))
+    msg = batch.message()
+    assert len(batch) == 3 and msg.header.stamp == msg.stamp[-1]
+    got = batch_measurements(["tilt", "boom", "arm"], msg)
+    assert [ns for ns, _ in got] == [ns for ns, *_ in states]
+    for (ns, x, v, _), (_, m) in zip(states, got):
+        assert m.position.tolist() == [x[2], x[0], x[1]] and m.velocity.tolist() == [v[2], v[0], v[1]]
+        assert np.all(np.isnan(m.head_pressure))
+    batch.clear()
+    assert len(batch) == 0
+
+    def bad(**changes):
+        m = CylinderStateBatch(
+            header=msg.header, name=list(msg.name), stamp=list(msg.stamp), position=list(msg.position),
+            velocity=list(msg.velocity), effort=list(msg.effort))
+        for k, val in changes.items():
+            setattr(m, k, val)
+        return m
+
+    with pytest.raises(ValueError, match="no samples"):
+        batch_measurements(names, bad(stamp=[], position=[], velocity=[], effort=[]))
+    with pytest.raises(ValueError, match="position"):
+        batch_measurements(names, bad(position=list(msg.position)[:-1]))
+    with pytest.raises(ValueError, match="velocity"):
+        batch_measurements(names, bad(velocity=[math.nan] * 9))
+    with pytest.raises(ValueError, match="do not match"):
+        batch_measurements(names, bad(name=["boom", "arm", "bucket"]))
+    with pytest.raises(ValueError, match="increasing"):
+        batch_measurements(names, bad(stamp=[msg.stamp[1], msg.stamp[0], msg.stamp[2]]))

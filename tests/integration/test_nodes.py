@@ -150,6 +150,86 @@ def test_controller_node_neutral_on_stale_plan_and_bad_feedback():
         node.destroy_node()
 
 
+def _arm_mapping(variant: str, duration: float = 0.5):
+    from ehm.sim.scenario import expand_variants
+
+    data = deep_merge(load_scenario_mapping(SCEN / "arm_square.yaml"), {"duration": duration})
+    return expand_variants(data)[variant]
+
+
+@pytest.mark.parametrize("variant", ["C1", "C3"])
+def test_flow_controller_node_needs_no_hydraulics(variant):
+    """A law that reads no pressures (lightweight, open loop): the node does not subscribe to
+    /ehm/hydraulics, acts on state + plan alone, and commands exactly what the core controller commands
+    from the full measurement (pressures included)."""
+    from ehm.nodes.controller import ControllerNode
+    from ehm.signals import PlannedSample
+    from ehm.sim.layers import ControlLayer
+
+    mapping = _arm_mapping(variant)
+    sc = scenario_from_mapping(mapping)
+    plant = build.build_plant(sc.plant)
+    meas = plant.measure()
+    assert np.all(np.isfinite(meas.head_pressure))
+    n = len(sc.names)
+    sample = PlannedSample(meas.position + np.array([0.01, -0.02, 0.005]), np.array([0.02, -0.03, 0.01]),
+                           np.zeros(n), np.full(n, -0.1), np.full(n, 0.1), np.full(n, -1.0), np.full(n, 1.0))
+    core = ControlLayer(build.build_controller(sc), sc.names)
+    core.reset(meas)
+    core.set_plan(0.0, sample)
+    _, expected = core.tick(0.0, meas, 1e-3)
+    with ros_context() as ctx:
+        node = ControllerNode(context=ctx, parameter_overrides=parameter_overrides({"scenario": mapping}))
+        assert node.reads_hydraulics is False
+        d = Driver(ctx)
+        ps, pp = d.pub(TOPICS["cylinder_states"], JointState), d.pub(TOPICS["planned"], CylinderTrajectory)
+        d.sub(TOPICS["valve_commands"], ValveCommand)
+        ex = _spin_setup(ctx, node, d.node)
+        assert spin_until(ex, lambda: node.count_subscribers(TOPICS["planned"]) >= 1 and
+                          d.node.count_subscribers(TOPICS["valve_commands"]) >= 1, 10)
+        assert d.node.count_subscribers(TOPICS["hydraulics"]) == 0
+        js, _ = _state_msgs(0, sc.names, meas, plant)
+        pp.publish(planned_msg(0, sc.names, sample))
+        ps.publish(js)
+        cmds = d.got[TOPICS["valve_commands"]]
+        assert spin_until(ex, lambda: len(cmds) >= 1, 10), "no command without /ehm/hydraulics"
+        assert list(cmds[0].command) == expected.command.tolist() and np.any(expected.command != 0.0)
+        ex.shutdown()
+        node.destroy_node()
+
+
+def test_arc_controller_node_waits_for_hydraulics():
+    """ARC reads the chamber pressures: tick 0 waits for /ehm/hydraulics."""
+    from ehm.nodes.controller import ControllerNode
+
+    mapping = _mapping(0.5)
+    sc = scenario_from_mapping(mapping)
+    plant = build.build_plant(sc.plant)
+    with ros_context() as ctx:
+        node = ControllerNode(context=ctx, parameter_overrides=parameter_overrides({"scenario": mapping}))
+        assert node.reads_hydraulics is True
+        d = Driver(ctx)
+        ps, ph = d.pub(TOPICS["cylinder_states"], JointState), d.pub(TOPICS["hydraulics"], HydraulicState)
+        pp = d.pub(TOPICS["planned"], CylinderTrajectory)
+        d.sub(TOPICS["valve_commands"], ValveCommand)
+        ex = _spin_setup(ctx, node, d.node)
+        assert spin_until(ex, lambda: node.count_subscribers(TOPICS["planned"]) >= 1 and
+                          d.node.count_subscribers(TOPICS["hydraulics"]) >= 1 and
+                          d.node.count_subscribers(TOPICS["valve_commands"]) >= 1, 10)
+        planner = PlanningLayer(build.build_planner(sc), sc.names)
+        meas = plant.measure()
+        planner.reset(meas)
+        js, hs = _state_msgs(0, sc.names, meas, plant)
+        pp.publish(planned_msg(0, sc.names, planner.tick(0.0)))
+        ps.publish(js)
+        cmds = d.got[TOPICS["valve_commands"]]
+        assert not spin_until(ex, lambda: len(cmds) >= 1, 0.3), "acted without the pressures"
+        ph.publish(hs)
+        assert spin_until(ex, lambda: len(cmds) >= 1, 10)
+        ex.shutdown()
+        node.destroy_node()
+
+
 def test_actuation_node_rejects_bad_commands_and_goes_neutral_without_commands():
     from ehm.nodes.actuation import ActuationNode
 
@@ -163,6 +243,9 @@ def test_actuation_node_rejects_bad_commands_and_goes_neutral_without_commands()
         pc = d.pub(TOPICS["valve_commands"], ValveCommand)
         d.sub(TOPICS["cylinder_states"], JointState)
         d.sub(TOPICS["planner_rate_states"], JointState)
+        from ehm_msgs.msg import CylinderStateBatch
+
+        d.sub(TOPICS["state_batches"], CylinderStateBatch)
         ex = _spin_setup(ctx, node, d.node)
         states = d.got[TOPICS["cylinder_states"]]
         slow = d.got[TOPICS["planner_rate_states"]]
@@ -199,6 +282,14 @@ def test_actuation_node_rejects_bad_commands_and_goes_neutral_without_commands()
         at_ticks = [m for m in states if (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec) // PERIOD_NS % every == 0]
         assert [(m.header.stamp, list(m.position), list(m.velocity), list(m.effort)) for m in slow] == \
             [(m.header.stamp, list(m.position), list(m.velocity), list(m.effort)) for m in at_ticks]
+        # the batches: every state exactly once, in order, closed on the planner ticks and after the last
+        batches = d.got[TOPICS["state_batches"]]
+        assert spin_until(ex, lambda: sum(len(b.stamp) for b in batches) >= len(states), 10)
+        flat = [(t, b.position[j], b.velocity[j], b.effort[j]) for b in batches for j, t in enumerate(b.stamp)]
+        assert flat == [(m.header.stamp, m.position[0], m.velocity[0], m.effort[0]) for m in states]
+        ends = [(b.header.stamp.sec * 10**9 + b.header.stamp.nanosec) // PERIOD_NS for b in batches]
+        assert ends == list(range(0, 200, every)) + [200]
+        assert all(b.header.stamp == b.stamp[-1] for b in batches)
         ex.shutdown()
         node.destroy_node()
 

@@ -208,3 +208,44 @@ def test_bad_inputs_give_neutral_flagged_output(kind, section):
         assert out.command.shape == (1,)
     if kind in ("arc", "drc"):
         np.testing.assert_array_equal(c.theta[0], before.parameter_estimates[0])
+
+
+# ------------------------------------------------------------------ which laws read the pressures
+# (a controller node subscribes to /ehm/hydraulics only if its controller's law reads them)
+@pytest.mark.parametrize("kind,section,names", [("lightweight", LW, ARM), ("open_loop", OL, ARM),
+                                                ("pid", PID, ["cylinder"])])
+@settings(deadline=None, max_examples=40)
+@given(data=st.data())
+def test_laws_without_pressures_ignore_them(kind, section, names, data):
+    """reads_pressures False: the same outputs, bit for bit, over a run, with any pressures or none."""
+    n = len(names)
+    vec = st.lists(st.floats(-0.5, 0.5, allow_nan=False), min_size=n, max_size=n)
+    with_p, without = make_controller(kind, section, names), make_controller(kind, section, names)
+    assert with_p.reads_pressures is False
+    for _ in range(5):
+        x, v, r, rv = (np.array(data.draw(vec)) for _ in range(4))
+        p1 = np.array(data.draw(st.lists(st.floats(0, 3e7), min_size=n, max_size=n)))
+        p2 = np.array(data.draw(st.lists(st.floats(0, 3e7), min_size=n, max_size=n)))
+        ref = Reference(r, rv, np.zeros(n))
+        a = with_p.update(ref, CylinderMeasurement(x, v, p1, p2), 1e-3)
+        b = without.update(ref, CylinderMeasurement(x, v, np.full(n, np.nan), np.full(n, np.nan)), 1e-3)
+        assert a.ok and b.ok
+        assert a.command.tolist() == b.command.tolist()
+        assert a.saturated.tolist() == b.saturated.tolist()
+
+
+@pytest.mark.parametrize("kind", ["arc", "drc"])
+def test_arc_reads_the_pressures(kind):
+    """reads_pressures True: ARC's command changes with the chamber pressures and is neutral without."""
+    c = make_controller(kind, ARC, ["cylinder"])
+    assert c.reads_pressures is True
+    ref = Reference(np.array([0.1]), np.array([0.05]), np.zeros(1))
+    x, v = np.array([0.09]), np.array([0.04])
+
+    def cmd(p1, p2):
+        c.reset(None)
+        return c.update(ref, CylinderMeasurement(x, v, np.array([p1]), np.array([p2])), 1e-3)
+
+    assert cmd(5e6, 1e6).command[0] != cmd(8e6, 1e6).command[0]
+    out = cmd(math.nan, 1e6)
+    assert not out.ok and out.command.tolist() == [0.0]

@@ -306,6 +306,8 @@ class AdaptiveRobustController:
 
     mode = "spool"
     parameter_names = PARAMETER_NAMES
+    #: the law reads the chamber pressures of the measurement (the node then waits for /ehm/hydraulics)
+    reads_pressures = True
 
     def __init__(self, params: ArcParams, names):
         self.names = require_names(names)
@@ -362,7 +364,7 @@ class AdaptiveRobustController:
         try:
             dt = check_dt(dt)
             xr, vr, ar = read_reference(ref, n)
-            x, v, P1, P2 = read_measurement(meas, n, pressures=True)
+            x, v, P1, P2 = read_measurement(meas, n, pressures=self.reads_pressures)
         except ValueError as exc:
             return neutral_output(n, self.mode, str(exc), self.parameter_names, self._theta)
         Ps_meas = getattr(meas, "supply_pressure", math.nan)

@@ -77,6 +77,8 @@ class OpenLoopParams:
 class _FlowController:
     mode = "flow"
     parameter_names: tuple[str, ...] = ()
+    #: the law reads positions and velocities only: a measurement without pressures (NaN) is complete
+    reads_pressures = False
 
     def __init__(self, params, names, kp: float, kv: float):
         self.names = require_names(names)
@@ -104,7 +106,7 @@ class _FlowController:
         try:
             check_dt(dt)
             xr, vr, _ = read_reference(ref, n)
-            x, v = read_measurement(meas, n, pressures=False)
+            x, v = read_measurement(meas, n, pressures=self.reads_pressures)
         except ValueError as exc:
             return neutral_output(n, self.mode, str(exc))
         kp, kv = self._kp, self._kv

@@ -75,6 +75,8 @@ class PidController:
 
     kind = "pid"
     parameter_names: tuple[str, ...] = ()
+    #: the law reads positions and velocities only: a measurement without pressures (NaN) is complete
+    reads_pressures = False
 
     def __init__(self, params: PidParams, names):
         self.names = require_names(names)
@@ -106,7 +108,7 @@ class PidController:
         try:
             dt = check_dt(dt)
             xr, vr, _ = read_reference(ref, n)
-            x, v = read_measurement(meas, n, pressures=False)
+            x, v = read_measurement(meas, n, pressures=self.reads_pressures)
         except ValueError as exc:
             return neutral_output(n, self.mode, str(exc))
         cmd, sat, e_out, ev_out = [0.0] * n, [False] * n, [0.0] * n, [0.0] * n

@@ -1,6 +1,7 @@
 """Actuation node: owns the simulated plant; /ehm/valve_commands in, /ehm/cylinder_states,
-/ehm/hydraulics, /ehm/cylinder_states/planner_rate (the states of planner ticks only) and (lockstep)
-/clock out.
+/ehm/hydraulics, /ehm/cylinder_states/planner_rate (the states of planner ticks only) and, in lockstep,
+/ehm/cylinder_states/batch (on planner ticks and after the last tick: the states since the previous
+batch, in one ehm_msgs/CylinderStateBatch) and /clock out.
 
 Lockstep (scenario mode ``sim``): the node owns time. It waits until the graph is up (``node.wait_for``
 conditions), then publishes the state of tick k and /clock, and advances the plant to k+1 only when the
@@ -25,8 +26,8 @@ import numpy as np
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ehm.nodes.common import (TOPICS, control_publisher, control_subscription, finite_array, measurement_msgs, node_config, node_kwargs,
-                              ns_to_time, qos, reorder, run_node, time_to_ns)
+from ehm.nodes.common import (TOPICS, StateBatch, control_publisher, control_subscription, finite_array, hydraulics_msg,
+                              node_config, node_kwargs, ns_to_time, qos, reorder, run_node, state_msg, time_to_ns)
 from ehm.nodes.graph import node_setup
 from ehm.runner import PROGRESS_PREFIX
 from ehm.sim import build
@@ -57,7 +58,7 @@ class ActuationNode(Node):
         self.neutral = np.zeros(len(self.names))
         self.dt = self.setup.period_ns / 1e9
         self.pub_clock = self.create_publisher(Clock, TOPICS["clock"], qos())
-        from ehm_msgs.msg import HydraulicState, ValveCommand
+        from ehm_msgs.msg import CylinderStateBatch, HydraulicState, ValveCommand
         from sensor_msgs.msg import JointState
 
         self.pub_state = control_publisher(self, JointState, TOPICS["cylinder_states"], self.setup.options)
@@ -65,6 +66,12 @@ class ActuationNode(Node):
         # in lockstep, so the 1 kHz topic has two readers fewer on the critical path of every tick
         self.pub_state_slow = self.create_publisher(JointState, TOPICS["planner_rate_states"],
                                                     qos(best_effort=self.setup.options.best_effort))
+        # lockstep: every state once more, in batches closed on planner ticks, for the readers that need
+        # every tick but not at once (the arm's command node), so that they need not wake at the control
+        # rate (closing them half a planner period off the planner ticks was measured slower: 2.5x vs 2.7x)
+        self._batch = StateBatch(self.names) if self.setup.lockstep else None
+        self.pub_batch = self.create_publisher(CylinderStateBatch, TOPICS["state_batches"],
+                                               qos(best_effort=self.setup.options.best_effort))
         self.pub_hyd = control_publisher(self, HydraulicState, TOPICS["hydraulics"], self.setup.options)
         control_subscription(self, ValveCommand, TOPICS["valve_commands"], self._on_command, self.setup.options)
         from std_msgs.msg import Bool
@@ -98,15 +105,20 @@ class ActuationNode(Node):
     def _publish_state(self) -> None:
         ns = self._stamp_ns()
         meas = self.plant.measure()
+        js = state_msg(ns, self.names, meas, self.head_area, self.rod_area)
+        self.pub_state.publish(js)    # the controller waits for the state (ARC also for the hydraulics): first
         tip = self.plant.tipping_moment() if hasattr(self.plant, "tipping_moment") else 0.0
-        js, hs = measurement_msgs(ns, self.names, meas, self.head_area, self.rod_area, tip)
-        self.pub_state.publish(js)    # the controller waits for these two: publish them first
-        self.pub_hyd.publish(hs)
+        self.pub_hyd.publish(hydraulics_msg(ns, self.names, meas, tip))
         self._t_wait = time.monotonic()
-        if self.setup.schedule.is_planner_tick(self.k):
+        planner_tick = self.setup.schedule.is_planner_tick(self.k)
+        if planner_tick:
             self.pub_state_slow.publish(js)
         if self.setup.lockstep:
             self.pub_clock.publish(Clock(clock=ns_to_time(ns)))
+            self._batch.add(ns, js)
+            if planner_tick or self.k >= self.setup.n_ticks:
+                self.pub_batch.publish(self._batch.message())
+                self._batch.clear()
 
     def _parse_command(self, msg) -> np.ndarray | None:
         try:
@@ -146,7 +158,7 @@ class ActuationNode(Node):
         acknowledged what this node published, then let the process end."""
         from rclpy.duration import Duration
 
-        for pub in (self.pub_clock, self.pub_state, self.pub_hyd, self.pub_state_slow):
+        for pub in (self.pub_clock, self.pub_state, self.pub_hyd, self.pub_state_slow, self.pub_batch):
             getattr(pub, "_pub", pub).wait_for_all_acked(Duration(seconds=END_ACK_TIMEOUT))
         self.done = True
 

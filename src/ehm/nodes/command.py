@@ -10,7 +10,10 @@ command rate (20 Hz), the desired tool pose on /ehm/end_effector/desired and the
 
 /ehm/estop true → hold the measured positions (the source's clock stops); on release the source resumes
 where it stopped (teleop: from the measured pose). Lockstep: the node acts on the state messages stamped
-at command ticks.
+at command ticks, from /ehm/cylinder_states/planner_rate (deserialised at command ticks only); where it
+publishes the measured tool pose of every tick (the arm) it takes those states from the batches on
+/ehm/cylinder_states/batch: pose for pose the same output, at a tenth of the wake-ups. Realtime: every
+state from /ehm/cylinder_states.
 """
 
 from __future__ import annotations
@@ -21,8 +24,8 @@ import time
 
 from rclpy.node import Node
 
-from ehm.nodes.common import (TOPICS, control_subscription, decimated_subscription, joint_state_msg, measurement_from_msgs, node_config, node_kwargs, pose_msg, qos,
-                              run_node, time_to_ns)
+from ehm.nodes.common import (TOPICS, batch_measurements, control_subscription, decimated_subscription, joint_state_msg,
+                              measurement_from_msgs, node_config, node_kwargs, pose_msg, qos, run_node, time_to_ns)
 from ehm.nodes.graph import node_setup
 from ehm.sim import build
 from ehm.sim.layers import CommandLayer, tick_time
@@ -45,12 +48,20 @@ class CommandNode(Node):
         self.pub_sp = self.create_publisher(JointState, TOPICS["setpoints"], qos())
         self.pub_desired = self.create_publisher(PoseStamped, TOPICS["ee_desired"], qos())
         self.pub_measured = self.create_publisher(PoseStamped, TOPICS["ee_measured"], qos())
-        if self.setup.lockstep and not build.command_takes_every_state(sc.plant):
-            # the rig has no tool pose to publish per tick: the planner-tick states, deserialised at command
-            # ticks only (command ticks are planner ticks: the rates have integer ratios)
+        from ehm_msgs.msg import CylinderStateBatch
+
+        #: where the measured states for the tool pose come from, if not from ``state_topic``
+        self.pose_state_topic = None
+        if self.setup.lockstep:
+            # the command ticks' states: the planner-tick states, deserialised at command ticks only
+            # (command ticks are planner ticks: the rates have integer ratios)
             self.state_topic = TOPICS["planner_rate_states"]
             decimated_subscription(self, JointState, self.state_topic, self._on_state, self.setup.options,
                                    lambda ns: self.setup.schedule.is_command_tick(ns // self.setup.period_ns))
+            if build.command_takes_every_state(sc.plant):   # the measured tool pose of every tick
+                self.pose_state_topic = TOPICS["state_batches"]
+                self.create_subscription(CylinderStateBatch, self.pose_state_topic, self._on_batch,
+                                         qos(best_effort=self.setup.options.best_effort))
         else:
             self.state_topic = TOPICS["cylinder_states"]
             control_subscription(self, JointState, self.state_topic, self._on_state, self.setup.options)
@@ -106,9 +117,27 @@ class CommandNode(Node):
             self.get_logger().error(f"invalid cylinder state: {exc}", throttle_duration_sec=1.0)
             return
         ns = time_to_ns(msg.header.stamp)
+        if self.pose_state_topic is None:
+            self._publish_pose(ns, meas)
+        self._on_measurement(ns, meas)
+
+    def _on_batch(self, msg):
+        try:
+            samples = batch_measurements(self.names, msg)
+        except ValueError as exc:
+            self.get_logger().error(f"invalid cylinder state batch: {exc}", throttle_duration_sec=1.0)
+            return
+        for ns, meas in samples:
+            self._publish_pose(ns, meas)
+
+    def _publish_pose(self, ns: int, meas) -> None:
+        """The measured tool pose (FK of ``meas``) stamped ``ns``, where there is a tool."""
         pose = self.layer.measured_pose(meas)
         if pose is not None:
             self.pub_measured.publish(pose_msg(ns, pose.x, pose.z, pose.pitch))
+
+    def _on_measurement(self, ns: int, meas):
+        """A measured state stamped ``ns`` for the command layer: it acts on command ticks (lockstep)."""
         if not self.initialised:
             self.layer.reset(meas)
             self.initialised = True

@@ -21,7 +21,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
-from ehm_msgs.msg import ControllerState, CylinderTrajectory, HydraulicState, ValveCommand
+from ehm_msgs.msg import ControllerState, CylinderStateBatch, CylinderTrajectory, HydraulicState, ValveCommand
 from geometry_msgs.msg import PoseStamped
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -47,6 +47,9 @@ TOPICS = {
     # extension: the states of planner ticks only (the same messages), the lockstep input of the planner
     # and of the rig's command node; not recorded (its content is on /ehm/cylinder_states)
     "planner_rate_states": "/ehm/cylinder_states/planner_rate",
+    # extension: the states of the ticks since the last planner tick in one ehm_msgs/CylinderStateBatch
+    # (lockstep), the input of the arm's command node; not recorded either
+    "state_batches": "/ehm/cylinder_states/batch",
     "hydraulics": "/ehm/hydraulics",
     "controller_state": "/ehm/controller_state",
     "ee_desired": "/ehm/end_effector/desired",
@@ -221,16 +224,25 @@ def joint_state_msg(ns: int, names: Sequence[str], position, velocity=(), effort
 
 def measurement_msgs(ns: int, names: Sequence[str], meas: CylinderMeasurement, head_area, rod_area,
                      tipping_moment: float = 0.0):
-    """(JointState, HydraulicState) for a measurement; effort = P_head*A_head - P_rod*A_rod [N]."""
+    """(JointState, HydraulicState) for a measurement: :func:`state_msg`, :func:`hydraulics_msg`."""
+    return state_msg(ns, names, meas, head_area, rod_area), hydraulics_msg(ns, names, meas, tipping_moment)
+
+
+def state_msg(ns: int, names: Sequence[str], meas: CylinderMeasurement, head_area, rod_area):
+    """/ehm/cylinder_states JointState of a measurement: x [m], ẋ [m/s], effort = P_head*A_head -
+    P_rod*A_rod [N] (areas [m²])."""
     force = meas.head_pressure * np.asarray(head_area) - meas.rod_pressure * np.asarray(rod_area)
-    js = joint_state_msg(ns, names, meas.position, meas.velocity, force)
-    hs = HydraulicState(header=header(ns), name=list(names),
+    return joint_state_msg(ns, names, meas.position, meas.velocity, force)
+
+
+def hydraulics_msg(ns: int, names: Sequence[str], meas: CylinderMeasurement, tipping_moment: float = 0.0):
+    """/ehm/hydraulics HydraulicState of a measurement (pressures [Pa], flows [m³/s], tipping moment [N·m])."""
+    return HydraulicState(header=header(ns), name=list(names),
                         head_pressure=meas.head_pressure.tolist(), rod_pressure=meas.rod_pressure.tolist(),
                         head_flow=meas.head_flow.tolist(), rod_flow=meas.rod_flow.tolist(),
                         supply_pressure=float(meas.supply_pressure), pump_flow=float(meas.pump_flow),
                         load_sensing_pressure=float(meas.load_sensing_pressure),
                         tipping_moment=float(tipping_moment))
-    return js, hs
 
 
 def measurement_from_msgs(names: Sequence[str], js, hs, tank_pressure: float = 0.0) -> CylinderMeasurement:
@@ -251,6 +263,54 @@ def measurement_from_msgs(names: Sequence[str], js, hs, tank_pressure: float = 0
         rod_flow=np.asarray(hs.rod_flow, dtype=float)[hidx] if len(hs.rod_flow) == n else np.zeros(n),
         supply_pressure=float(hs.supply_pressure), tank_pressure=tank_pressure,
         pump_flow=float(hs.pump_flow), load_sensing_pressure=float(hs.load_sensing_pressure))
+
+
+class StateBatch:
+    """The /ehm/cylinder_states messages of consecutive ticks, gathered into one CylinderStateBatch."""
+
+    def __init__(self, names: Sequence[str]):
+        self.names = list(names)
+        self.clear()
+
+    def clear(self) -> None:
+        self._stamps: list[int] = []
+        self._pos: list[float] = []
+        self._vel: list[float] = []
+        self._eff: list[float] = []
+
+    def __len__(self) -> int:
+        return len(self._stamps)
+
+    def add(self, ns: int, js) -> None:
+        """Append the state message ``js`` stamped ``ns`` [ns] (its arrays in ``names`` order)."""
+        self._stamps.append(ns)
+        self._pos.extend(js.position)
+        self._vel.extend(js.velocity)
+        self._eff.extend(js.effort)
+
+    def message(self):
+        """The CylinderStateBatch of everything added since the last :meth:`clear` (at least one state)."""
+        if not self._stamps:
+            raise ValueError("an empty state batch has no stamp")
+        return CylinderStateBatch(header=header(self._stamps[-1]), name=self.names,
+                                  stamp=[ns_to_time(ns) for ns in self._stamps],
+                                  position=self._pos, velocity=self._vel, effort=self._eff)
+
+
+def batch_measurements(names: Sequence[str], msg) -> list[tuple[int, CylinderMeasurement]]:
+    """[(stamp [ns], CylinderMeasurement without pressures)] of a CylinderStateBatch, validated as
+    :func:`measurement_from_msgs` validates one state (ValueError naming the field if bad)."""
+    n, m = len(names), len(msg.stamp)
+    if m == 0:
+        raise ValueError("state batch: no samples")
+    idx = reorder(msg.name, names, "state batch")
+    pos = finite_array(msg.position, m * n, "state batch.position").reshape(m, n)[:, idx]
+    vel = finite_array(msg.velocity, m * n, "state batch.velocity").reshape(m, n)[:, idx]
+    stamps = [time_to_ns(t) for t in msg.stamp]
+    if any(b <= a for a, b in zip(stamps, stamps[1:])):
+        raise ValueError("state batch: stamps not increasing")
+    nan = np.full(n, np.nan)
+    return [(ns, CylinderMeasurement(pos[j], vel[j], nan, nan)) for j, ns in enumerate(stamps)]
 
 
 def planned_msg(ns: int, names: Sequence[str], s: PlannedSample):

@@ -1,6 +1,8 @@
 """Controller node: /ehm/planned + /ehm/cylinder_states + /ehm/hydraulics in, /ehm/valve_commands and
 /ehm/controller_state out, at the control rate. The controller kind (arc | drc | lightweight |
-open_loop | pid) and its gains come from the scenario's ``controller`` section.
+open_loop | pid) and its gains come from the scenario's ``controller`` section. A controller whose law
+reads no pressures (``reads_pressures`` False: lightweight, open_loop, pid) does not subscribe to
+/ehm/hydraulics and does not wait for it: one delivery fewer on the 1 kHz chain.
 
 Between planner samples the latest sample is propagated with its own ẋ_p, ẍ_p (ControlLayer).
 Lockstep: tick k is processed when the state (and hydraulics) stamped t_k and, on planner ticks, the plan
@@ -38,6 +40,7 @@ class ControllerNode(Node):
         with build.section("controller"):
             self.layer = ControlLayer(build.build_controller(sc), self.names)
         self.mode = self.layer.controller.mode
+        self.reads_hydraulics = build.controller_reads_pressures(self.layer.controller)
         self.dt = self.setup.period_ns / 1e9
         tank = build.plant_mapping(sc.plant).get("valve", {}).get("tank_pressure", 0.0) \
             if sc.plant.kind == "cylinder" else 0.0
@@ -48,7 +51,8 @@ class ControllerNode(Node):
         self.pub_cmd = control_publisher(self, ValveCommand, TOPICS["valve_commands"], self.setup.options)
         self.pub_state = self.create_publisher(ControllerState, TOPICS["controller_state"], qos())
         control_subscription(self, JointState, TOPICS["cylinder_states"], self._on_state, self.setup.options)
-        control_subscription(self, HydraulicState, TOPICS["hydraulics"], self._on_hyd, self.setup.options)
+        if self.reads_hydraulics:
+            control_subscription(self, HydraulicState, TOPICS["hydraulics"], self._on_hyd, self.setup.options)
         control_subscription(self, CylinderTrajectory, TOPICS["planned"], self._on_plan, self.setup.options)
         from std_msgs.msg import Bool
 
@@ -99,7 +103,7 @@ class ControllerNode(Node):
 
     # -- lockstep ---------------------------------------------------------------------------------------
     def _needs(self, k: int) -> list[str]:
-        keys = ["state", "hyd"]
+        keys = ["state", "hyd"] if self.reads_hydraulics else ["state"]
         if self.setup.schedule.is_planner_tick(k):
             keys.append("plan")
         return keys
@@ -129,7 +133,7 @@ class ControllerNode(Node):
 
     def _watch(self):
         if self.inputs.waiting_since() > self.setup.options.lockstep_timeout and \
-                self.inputs.has("state", self.k) and self.inputs.has("hyd", self.k):
+                self.inputs.has("state", self.k) and (self.inputs.has("hyd", self.k) or not self.reads_hydraulics):
             self._try(force_missing=True)
 
     # -- the control step (both modes) -----------------------------------------------------------------

@@ -12,7 +12,6 @@ from typing import Any, Mapping, Optional
 
 from ehm.nodes.common import make_executor, parameter_overrides
 from ehm.runner import wait_for_conditions
-from ehm.sim.build import command_takes_every_state
 from ehm.sim.scenario import scenario_from_mapping
 
 
@@ -37,8 +36,7 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     for name, cls in classes.items():
         opts = {**common, **extra.get(name, {})}
         if name == "actuation":
-            opts.setdefault("wait_for", wait_for_conditions(
-                record is not None, command_takes_every_state(scenario_from_mapping(mapping).plant)))
+            opts.setdefault("wait_for", wait_for_conditions(record is not None, scenario_from_mapping(mapping)))
             opts.setdefault("settle_time", 0.2)
         cfg = {"scenario": dict(mapping), "node": opts}
         nodes[name] = cls(context=context, parameter_overrides=parameter_overrides(cfg))

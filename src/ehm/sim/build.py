@@ -47,8 +47,15 @@ def build_arm_dynamics(cfg: PlantConfig):
 
 def command_takes_every_state(cfg: PlantConfig) -> bool:
     """Whether the command layer needs the measured state of every control tick: the arm's does (it
-    publishes the measured tool pose at control rate); the rig's only at its own ticks."""
+    publishes the measured tool pose at control rate; in lockstep its node reads them in batches); the
+    rig's only at its own ticks."""
     return cfg.kind == "arm"
+
+
+def controller_reads_pressures(controller) -> bool:
+    """Whether a motion controller's law reads the chamber pressures (its node then needs /ehm/hydraulics);
+    True where the controller does not say."""
+    return bool(getattr(controller, "reads_pressures", True))
 
 
 def build_kinematics(cfg: PlantConfig):
