@@ -107,22 +107,30 @@ def test_planner_node_matches_core_and_rejects_bad_setpoints():
         node.destroy_node()
 
 
-def test_controller_node_neutral_on_stale_plan_and_bad_feedback():
+def _controller_rig(ctx, mapping, options=None):
+    """A controller node and a driver publishing state, hydraulics and plan and collecting the valve
+    commands, connected: (node, driver, (state, hydraulics, plan) publishers, executor)."""
     from ehm.nodes.controller import ControllerNode
 
+    node = ControllerNode(context=ctx, parameter_overrides=parameter_overrides(
+        {"scenario": mapping, "node": dict(options or {})}))
+    d = Driver(ctx)
+    pubs = (d.pub(TOPICS["cylinder_states"], JointState), d.pub(TOPICS["hydraulics"], HydraulicState),
+            d.pub(TOPICS["planned"], CylinderTrajectory))
+    d.sub(TOPICS["valve_commands"], ValveCommand)
+    ex = _spin_setup(ctx, node, d.node)
+    assert spin_until(ex, lambda: node.count_subscribers(TOPICS["planned"]) >= 1 and
+                      d.node.count_subscribers(TOPICS["valve_commands"]) >= 1 and
+                      d.node.count_subscribers(TOPICS["hydraulics"]) >= int(node.reads_hydraulics), 10)
+    return node, d, pubs, ex
+
+
+def test_controller_node_neutral_on_stale_plan_and_bad_feedback():
     mapping = _mapping(1.0)
     sc = scenario_from_mapping(mapping)
     plant = build.build_plant(sc.plant)
     with ros_context() as ctx:
-        node = ControllerNode(context=ctx, parameter_overrides=parameter_overrides(
-            {"scenario": mapping, "node": {"input_timeout": 0.02, "lockstep_timeout": 0.3}}))
-        d = Driver(ctx)
-        ps, ph = d.pub(TOPICS["cylinder_states"], JointState), d.pub(TOPICS["hydraulics"], HydraulicState)
-        pp = d.pub(TOPICS["planned"], CylinderTrajectory)
-        d.sub(TOPICS["valve_commands"], ValveCommand)
-        ex = _spin_setup(ctx, node, d.node)
-        assert spin_until(ex, lambda: node.count_subscribers(TOPICS["planned"]) >= 1 and
-                          d.node.count_subscribers(TOPICS["valve_commands"]) >= 1, 10)
+        node, d, (ps, ph, pp), ex = _controller_rig(ctx, mapping, {"input_timeout": 0.02, "lockstep_timeout": 0.3})
         planner = PlanningLayer(build.build_planner(sc), sc.names)
         meas = plant.measure()
         planner.reset(meas)
@@ -162,7 +170,6 @@ def test_flow_controller_node_needs_no_hydraulics(variant):
     """A law that reads no pressures (lightweight, open loop): the node does not subscribe to
     /ehm/hydraulics, acts on state + plan alone, and commands exactly what the core controller commands
     from the full measurement (pressures included)."""
-    from ehm.nodes.controller import ControllerNode
     from ehm.signals import PlannedSample
     from ehm.sim.layers import ControlLayer
 
@@ -179,14 +186,8 @@ def test_flow_controller_node_needs_no_hydraulics(variant):
     core.set_plan(0.0, sample)
     _, expected = core.tick(0.0, meas, 1e-3)
     with ros_context() as ctx:
-        node = ControllerNode(context=ctx, parameter_overrides=parameter_overrides({"scenario": mapping}))
+        node, d, (ps, _, pp), ex = _controller_rig(ctx, mapping)
         assert node.reads_hydraulics is False
-        d = Driver(ctx)
-        ps, pp = d.pub(TOPICS["cylinder_states"], JointState), d.pub(TOPICS["planned"], CylinderTrajectory)
-        d.sub(TOPICS["valve_commands"], ValveCommand)
-        ex = _spin_setup(ctx, node, d.node)
-        assert spin_until(ex, lambda: node.count_subscribers(TOPICS["planned"]) >= 1 and
-                          d.node.count_subscribers(TOPICS["valve_commands"]) >= 1, 10)
         assert d.node.count_subscribers(TOPICS["hydraulics"]) == 0
         js, _ = _state_msgs(0, sc.names, meas, plant)
         pp.publish(planned_msg(0, sc.names, sample))
@@ -200,22 +201,12 @@ def test_flow_controller_node_needs_no_hydraulics(variant):
 
 def test_arc_controller_node_waits_for_hydraulics():
     """ARC reads the chamber pressures: tick 0 waits for /ehm/hydraulics."""
-    from ehm.nodes.controller import ControllerNode
-
     mapping = _mapping(0.5)
     sc = scenario_from_mapping(mapping)
     plant = build.build_plant(sc.plant)
     with ros_context() as ctx:
-        node = ControllerNode(context=ctx, parameter_overrides=parameter_overrides({"scenario": mapping}))
+        node, d, (ps, ph, pp), ex = _controller_rig(ctx, mapping)
         assert node.reads_hydraulics is True
-        d = Driver(ctx)
-        ps, ph = d.pub(TOPICS["cylinder_states"], JointState), d.pub(TOPICS["hydraulics"], HydraulicState)
-        pp = d.pub(TOPICS["planned"], CylinderTrajectory)
-        d.sub(TOPICS["valve_commands"], ValveCommand)
-        ex = _spin_setup(ctx, node, d.node)
-        assert spin_until(ex, lambda: node.count_subscribers(TOPICS["planned"]) >= 1 and
-                          d.node.count_subscribers(TOPICS["hydraulics"]) >= 1 and
-                          d.node.count_subscribers(TOPICS["valve_commands"]) >= 1, 10)
         planner = PlanningLayer(build.build_planner(sc), sc.names)
         meas = plant.measure()
         planner.reset(meas)

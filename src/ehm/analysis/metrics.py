@@ -96,6 +96,7 @@ def cylinder_metrics(rd: RunData) -> dict:
             "rms_x_minus_xp": _rms(e[:, i]),
             "max_x_minus_xp": _max_abs(e[:, i]),
             "final_abs_x_minus_xp": float(abs(e[-1, i])),
+            "final_abs_velocity": float(abs(rd.v[-1, i])),   # [m/s]: has the rod settled when the run ends?
             "rms_x_minus_xp_first_quarter": _rms(e[:q, i]),
             "rms_x_minus_xp_last_quarter": _rms(e[-q:, i]),
             "rms_xp_minus_xd": _rms(ep[:, i]) if ep.size else math.nan,

@@ -57,8 +57,8 @@ def targets(case: str, labelled: Sequence[tuple[str, RunData, dict, dict]]) -> l
     """The issue's targets for the paper cases, evaluated on the measured metrics."""
     out = []
 
-    def add(name, value, limit, ok, unit=""):
-        out.append({"target": name, "value": value, "limit": limit, "unit": unit, "pass": bool(ok)})
+    def add(name, value, limit, ok, unit="", note=""):
+        out.append({"target": name, "value": value, "limit": limit, "unit": unit, "pass": bool(ok), "note": note})
 
     if case == "constrained":
         for label, rd, m, sc in labelled:
@@ -101,7 +101,9 @@ def targets(case: str, labelled: Sequence[tuple[str, RunData, dict, dict]]) -> l
                     c3["rms_x_minus_xp_last_quarter"] / max(c3["rms_x_minus_xp_first_quarter"], 1e-12), 1.0,
                     grows)
                 ratio = c3["final_abs_x_minus_xp"] / max(c1["final_abs_x_minus_xp"], 1e-12)
-                add(f"C3/C1 final error ({name})", ratio, 10.0, ratio >= 10.0)
+                add(f"C3/C1 final error ({name})", ratio, 10.0, ratio >= 10.0,
+                    note=f"C3 {_fmt(c3['final_abs_x_minus_xp'], MM)} mm, C1 {_fmt(c1['final_abs_x_minus_xp'], MM)} mm "
+                         f"(its rod speed at the end {_fmt(c1.get('final_abs_velocity', math.nan), MM)} mm/s)")
     return out
 
 
@@ -161,7 +163,7 @@ def summary_lines(result: dict) -> list[str]:
         lines.append(f"  {label:>10} planner bound violations: {m['bound_violations']}")
     for t in result["targets"]:
         lines.append(f"  [{'PASS' if t['pass'] else 'FAIL'}] {t['target']}: {_fmt(t['value'])} {t['unit']} "
-                     f"(target {t['limit']} {t['unit']})")
+                     f"(target {t['limit']} {t['unit']})" + (f"; {t['note']}" if t.get("note") else ""))
     return lines
 
 
@@ -196,7 +198,10 @@ def write_markdown(results: dict[str, dict], path: str | Path, title: str = "ehm
         lines += [""] + extra + ["", "Targets:", ""]
         for t in res["targets"]:
             lines.append(f"- **{'PASS' if t['pass'] else 'FAIL'}** {t['target']}: {_fmt(t['value'])} {t['unit']} "
-                         f"(target {t['limit']} {t['unit']})")
+                         f"(target {t['limit']} {t['unit']})" + (f"; {t['note']}" if t.get("note") else ""))
+        if any(not t["pass"] for t in res["targets"]):
+            lines += ["", "A missed target is explained, with its numbers, in the README "
+                      "(\"What the main job shows\")."]
         lines.append("")
         for f in res["figures"]:
             rel = Path(f).resolve().relative_to(path.parent.resolve()) if Path(f).resolve().is_relative_to(
