@@ -103,7 +103,7 @@ def targets(case: str, labelled: Sequence[tuple[str, RunData, dict, dict]]) -> l
                 ratio = c3["final_abs_x_minus_xp"] / max(c1["final_abs_x_minus_xp"], 1e-12)
                 add(f"C3/C1 final error ({name})", ratio, 10.0, ratio >= 10.0,
                     note=f"C3 {_fmt(c3['final_abs_x_minus_xp'], MM)} mm, C1 {_fmt(c1['final_abs_x_minus_xp'], MM)} mm "
-                         f"(its rod speed at the end {_fmt(c1.get('final_abs_velocity', math.nan), MM)} mm/s)")
+                         f"(its rod speed at the end {_fmt(c1['final_abs_velocity'], MM)} mm/s)")
     return out
 
 

@@ -71,7 +71,8 @@ class ActuationNode(Node):
         # rate (closing them half a planner period off the planner ticks was measured slower: 2.5x vs 2.7x)
         self._batch = StateBatch(self.names) if self.setup.lockstep else None
         self.pub_batch = self.create_publisher(CylinderStateBatch, TOPICS["state_batches"],
-                                               qos(best_effort=self.setup.options.best_effort))
+                                               qos(best_effort=self.setup.options.best_effort)) \
+            if self.setup.lockstep else None
         self.pub_hyd = control_publisher(self, HydraulicState, TOPICS["hydraulics"], self.setup.options)
         control_subscription(self, ValveCommand, TOPICS["valve_commands"], self._on_command, self.setup.options)
         from std_msgs.msg import Bool
@@ -158,7 +159,7 @@ class ActuationNode(Node):
         acknowledged what this node published, then let the process end."""
         from rclpy.duration import Duration
 
-        for pub in (self.pub_clock, self.pub_state, self.pub_hyd, self.pub_state_slow, self.pub_batch):
+        for pub in filter(None, (self.pub_clock, self.pub_state, self.pub_hyd, self.pub_state_slow, self.pub_batch)):
             getattr(pub, "_pub", pub).wait_for_all_acked(Duration(seconds=END_ACK_TIMEOUT))
         self.done = True
 
