@@ -5,6 +5,8 @@ find_package(ament_cmake REQUIRED)
 find_package(rosidl_default_generators REQUIRED)
 find_package(builtin_interfaces REQUIRED)
 find_package(std_msgs REQUIRED)
+find_package(trajectory_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
 
 # The ros-jazzy-* PyPI wheels export CMake targets whose INTERFACE_INCLUDE_DIRECTORIES name the include
 # directory of the machine they were built on (/opt/python/cp311-cp311/include/python3.11). CMake refuses
@@ -32,7 +34,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/HydraulicState.msg"
   "msg/ControllerState.msg"
   "msg/CylinderStateBatch.msg"
-  DEPENDENCIES builtin_interfaces std_msgs
+  "msg/JointTolerance.msg"
+  "action/FollowJointTrajectory.action"
+  DEPENDENCIES builtin_interfaces std_msgs trajectory_msgs action_msgs
 )
 
 ehm_prune_missing_includes()
