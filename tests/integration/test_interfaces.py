@@ -127,9 +127,12 @@ def test_markers_fill_visualization_msgs(tree):
     assert len({(m.ns, m.id) for m in arr.markers}) == len(arr.markers)
     data = serialize_message(arr)
     back = deserialize_message(data, MarkerArray)          # colours are float32 on the wire
-    assert serialize_message(back) == data and len(back.markers) == len(arr.markers)
+    assert len(back.markers) == len(arr.markers)
     for a, b in zip(arr.markers, back.markers):
-        assert (b.color.r, b.color.a, b.pose.position.x) == pytest.approx((a.color.r, a.color.a, a.pose.position.x))
+        assert (b.ns, b.id, b.type, b.text, b.points) == (a.ns, a.id, a.type, a.text, a.points)
+        assert (b.pose, b.scale) == (a.pose, a.scale)
+        assert (b.color.r, b.color.g, b.color.b, b.color.a) == pytest.approx((a.color.r, a.color.g, a.color.b,
+                                                                              a.color.a), abs=1e-7)
     types = {m.ns: m.type for m in arr.markers}
     assert types["cylinders"] == Marker.CYLINDER and types["payload"] == Marker.SPHERE
     assert np.isfinite([m.pose.position.x for m in arr.markers]).all()
