@@ -2,8 +2,9 @@
 ehm (ament_python) against the ROS 2 Jazzy wheels in a temporary directory, then nodes run from the
 install space with the environment of its ``setup.sh``.
 
-Cost: one ~30–60 s build (ehm_msgs' generated C/C++/Python type support dominates), kept on one core
-(MAKEFLAGS=-j1) so that it takes no more CPU than any other test of its xdist worker.
+Cost: one build of ≈ 70 CPU-seconds (ehm_msgs' generated C/C++/Python type support dominates), run with
+two make jobs at niceness 10: on an idle 2-core machine ≈ 40 s, and the other xdist worker's tests keep
+their CPU (the second make job only takes what they leave).
 """
 
 from __future__ import annotations
@@ -40,9 +41,9 @@ def workspace(tmp_path_factory):
     prefix = str(VENV) if VENV.exists() else sys.prefix      # the wheels' prefix (share/<pkg>/cmake)
     env = dict(os.environ)
     env.pop("_ROS_WHEELS_BOOTSTRAP_COMPLETE", None)    # children run their own bootstrap (ROS_WHEELS.md)
-    env.update(AMENT_PREFIX_PATH=prefix, CMAKE_PREFIX_PATH=prefix, MAKEFLAGS="-j1",
+    env.update(AMENT_PREFIX_PATH=prefix, CMAKE_PREFIX_PATH=prefix, MAKEFLAGS="-j2",
                PATH=f"{prefix}/bin:{env.get('PATH', '')}")
-    cmd = [_venv_python(), "-c", "import sys; from colcon_core.command import main; sys.exit(main())", "--log-base", str(ws / "log"), "build",
+    cmd = ["nice", "-n", "10", _venv_python(), "-c", "import sys; from colcon_core.command import main; sys.exit(main())", "--log-base", str(ws / "log"), "build",
            "--base-paths", str(REPO), str(REPO / "msgs"), "--build-base", str(ws / "build"),
            "--install-base", str(ws / "install"),
            "--cmake-args", f"-DPython3_EXECUTABLE={_venv_python()}", "-DBUILD_TESTING=OFF"]
