@@ -23,7 +23,11 @@ from ehm.config import CONFIG_DIR
 from ehm.rosparams import params_file
 from ehm.sim.scenario import deep_merge, expand_variants, load_scenario_mapping
 
-pytestmark = pytest.mark.e2e
+#: The build's own limit [s]: ≈ 40–60 s on an idle 2-core machine; on a machine shared with other heavy
+#: work the niced build only gets what is left, so the limit is generous (the test's timeout a bit more).
+BUILD_TIMEOUT = 840
+
+pytestmark = [pytest.mark.e2e, pytest.mark.timeout(BUILD_TIMEOUT + 60)]
 
 REPO = Path(__file__).resolve().parents[2]
 VENV = REPO / ".venv"
@@ -48,7 +52,7 @@ def workspace(tmp_path_factory):
            "--install-base", str(ws / "install"),
            "--cmake-args", f"-DPython3_EXECUTABLE={_venv_python()}", "-DBUILD_TESTING=OFF"]
     t0 = time.monotonic()
-    p = subprocess.run(cmd, cwd=ws, env=env, capture_output=True, text=True, timeout=280)
+    p = subprocess.run(cmd, cwd=ws, env=env, capture_output=True, text=True, timeout=BUILD_TIMEOUT)
     assert p.returncode == 0, (p.stdout[-3000:], p.stderr[-3000:])
     print(f"colcon build: {time.monotonic() - t0:.1f} s")
     for pkg in ("ehm_msgs", "tf2_msgs", "ehm"):

@@ -329,6 +329,9 @@ def test_estop_refuses_and_aborts(ex):
     r = ex.submit(goal(CYL, [pt(1.0, X0, (0, 0, 0))]), 3.0)
     assert r.accepted
     assert [x.error_code for x in follow(ex, 5.0, t_start=3.0)] == [ErrorCode.SUCCESSFUL]
+    # the released state republished (as a latched e-stop topic does) does not move the hold
+    ex.set_estop(5.5, False, X0 + 0.01)
+    assert ex.sample(6.0).position.tolist() == X0.tolist()
 
 
 # ------------------------------------------------------------------------------------------ real time

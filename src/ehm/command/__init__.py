@@ -1,5 +1,6 @@
-"""Command layer (seed paper §2): discrete cylinder setpoints from a 1-D profile, a task-space path or
-teleoperation, plus the keyboard-teleop state machine. Pure core: no ROS import.
+"""Command layer (seed paper §2): discrete cylinder setpoints from a 1-D profile, a task-space path,
+teleoperation or trajectory goals (FollowJointTrajectory), plus the keyboard-teleop state machine. Pure
+core: no ROS import.
 """
 
 from ehm.command.keyboard import KeyboardParams, KeyboardPublisherParams, KeyboardTeleop
@@ -8,6 +9,9 @@ from ehm.command.setpoints import MODES, Setpoint, SetpointSource, make_setpoint
 from ehm.command.smoothstep import smoothstep7
 from ehm.command.task_path import SquarePath, TaskPathParams, TaskPathSource
 from ehm.command.teleop import TeleopIntegrator, TeleopParams, WorkspaceBox
+from ehm.command.trajectory_goal import (ErrorCode, GoalFeedback, GoalResponse, GoalResult, JointTolerance,
+                                         MotionLimits, TrajectoryGoal, TrajectoryGoalExecutor, TrajectoryGoalParams,
+                                         TrajectoryPoint)
 
 __all__ = [
     "MODES", "Setpoint", "SetpointSource", "make_setpoint_source",
@@ -15,4 +19,6 @@ __all__ = [
     "SquarePath", "TaskPathParams", "TaskPathSource",
     "TeleopIntegrator", "TeleopParams", "WorkspaceBox",
     "KeyboardParams", "KeyboardPublisherParams", "KeyboardTeleop",
+    "ErrorCode", "GoalFeedback", "GoalResponse", "GoalResult", "JointTolerance", "MotionLimits", "TrajectoryGoal",
+    "TrajectoryGoalExecutor", "TrajectoryGoalParams", "TrajectoryPoint",
 ]

@@ -474,12 +474,7 @@ class TrajectoryGoalExecutor:
         t = self._clock(t)
         x, v, _ = self._desired_at(t)
         pose = self.kinematics.forward(x) if self.kinematics is not None else None
-        msg = ""
-        if self._active is not None:
-            msg = f"goal {self._active.goal_id} {self._active.phase}"
-        elif self._estop:
-            msg = "e-stop: goals refused"
-        return Setpoint(self.names, x, v, pose, True, msg)
+        return Setpoint(self.names, x, v, pose)
 
     # ------------------------------------------------------------------------------ events
     def submit(self, goal: TrajectoryGoal, t: float) -> GoalResponse:
@@ -517,11 +512,14 @@ class TrajectoryGoalExecutor:
 
     def set_estop(self, t: float, engaged: bool, measured_positions) -> None:
         """E-stop engaged: the active goal ends (ESTOP), the desired state holds the measured positions
-        and goals are refused. Released: hold the measured positions again, goals accepted."""
+        and goals are refused. Released: hold the measured positions again, goals accepted. A release
+        while not engaged changes nothing (a periodically republished e-stop state is harmless)."""
         self._require_reset()
         t = self._clock(t)
         x = check_positions(measured_positions, len(self.names))
         engaged = bool(engaged)
+        if not engaged and not self._estop:
+            return
         if engaged and self._active is not None:
             self._finish(t, "aborted", ErrorCode.ESTOP, "e-stop engaged", (x, None))
         self._desired = _Hold(np.clip(x, 0.0, self.stroke))
