@@ -486,6 +486,8 @@ class TrajectoryGoalExecutor:
             plan = self._validate(goal, t)
         except GoalRefused as exc:
             return GoalResponse(False, None, exc.code, str(exc))
+        except (TypeError, AttributeError, ValueError) as exc:   # fields of the wrong kind altogether
+            return GoalResponse(False, None, ErrorCode.INVALID_GOAL, f"malformed goal: {exc}")
         gid = self._next_id
         self._next_id += 1
         if self._active is not None:
