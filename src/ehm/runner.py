@@ -159,7 +159,8 @@ class GraphRun:
                 if not self.record:
                     continue
                 cfg = {"output": str(self.out / "bag"), "executor": self.executor,
-                       "best_effort": bool(self.extra.get("all", {}).get("best_effort", False))}
+                       "best_effort": bool(self.extra.get("all", {}).get("best_effort", False)),
+                       "run": {"name": self.name, "scenario": self.mapping}}   # the bag's run record
             else:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
                 if node == "actuation" and self.scenario.mode == "sim":
@@ -323,7 +324,7 @@ class GraphRun:
         if self.domain_id is not None:
             os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
         ok = run_inprocess(self.mapping, res.bag if self.record else None, self.executor,
-                           timeout=timeout or 3600.0, node_options=self.extra)
+                           timeout=timeout or 3600.0, node_options=self.extra, run_name=self.name)
         res.wall_time = time.monotonic() - t0
         res.sim_time = self.scenario.duration if ok else 0.0
         res.exit_codes = {"graph": 0 if ok else 1, "actuation": 0 if ok else 1}

@@ -16,9 +16,10 @@ from ehm.sim.scenario import scenario_from_mapping
 
 
 def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, context=None,
-                node_options: Optional[Mapping[str, Mapping[str, Any]]] = None) -> dict:
+                node_options: Optional[Mapping[str, Mapping[str, Any]]] = None, run_name: str = "") -> dict:
     """Create command, planner, controller, actuation (and a recorder if ``record``) nodes in-process.
-    ``node_options``: {node name or "all": {option: value}} for the ``node:`` section (see NodeOptions)."""
+    ``node_options``: {node name or "all": {option: value}} for the ``node:`` section (see NodeOptions).
+    ``run_name`` names the run in the bag's run record (default: the scenario's name)."""
     from ehm.nodes.actuation import ActuationNode
     from ehm.nodes.command import CommandNode
     from ehm.nodes.controller import ControllerNode
@@ -30,7 +31,8 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     nodes = {}
     if record is not None:
         nodes["recorder"] = RecorderNode(context=context, parameter_overrides=parameter_overrides(
-            {"output": str(record), "best_effort": bool(common.get("best_effort", False))}))
+            {"output": str(record), "best_effort": bool(common.get("best_effort", False)),
+             "run": {"name": run_name or str(mapping.get("name", "")), "scenario": dict(mapping)}}))
     classes = {"command": CommandNode, "planner": PlannerNode, "controller": ControllerNode,
                "actuation": ActuationNode}
     for name, cls in classes.items():
@@ -70,14 +72,15 @@ def spin_graph(nodes: dict, executor: str = "single", context=None, timeout: flo
 
 
 def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str = "single",
-                  timeout: float = 600.0, node_options: Optional[Mapping[str, Mapping[str, Any]]] = None) -> bool:
+                  timeout: float = 600.0, node_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
+                  run_name: str = "") -> bool:
     """Init rclpy, run the graph of one scenario run in this process, shut down. True if it completed."""
     import rclpy
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:
-        return spin_graph(build_graph(mapping, record, context=ctx, node_options=node_options), executor,
-                          context=ctx, timeout=timeout)
+        nodes = build_graph(mapping, record, context=ctx, node_options=node_options, run_name=run_name)
+        return spin_graph(nodes, executor, context=ctx, timeout=timeout)
     finally:
         rclpy.shutdown(context=ctx)

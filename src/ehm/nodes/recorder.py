@@ -7,6 +7,16 @@ Parameters (ros__parameters):
   chunk_size (int, 16384)       MCAP chunk size [bytes]; at most one chunk is lost if the node is killed
   compression (str, "zstd")     "zstd" | "none"
   executor (str, "single")      rclpy executor: "single" or "events" (scripts/run.py passes its --executor)
+  run ({name, scenario})        the run this bag records (scripts/run.py passes it): stored in the bag as
+                                its run record (ehm.runrecord: scenario, resolved parameters, software)
+
+A topic enters the bag when the recorder first sees a publisher of it (checked every
+``DISCOVERY_PERIOD`` and on its first message), as ``ros2 bag record`` does: its channel then records
+what the live graph reports for the topic's publishers (``get_publishers_info_by_topic``) — their
+offered QoS profiles and the type hash of their type. Fast DDS does not announce a writer's history over
+discovery, so history is ``unknown`` and depth 0 there, exactly as Jazzy's rosbag2 records it; the
+reliability, durability, deadline, lifespan and liveliness are the publishers' own. A topic that never
+had a publisher is left out.
 
 Message log times are the messages' own header stamps (sim time in lockstep runs), so a bag of a
 lockstep run is reproducible; messages without a header (std_msgs/Bool) get the node clock's time.
@@ -25,15 +35,32 @@ graph) it uses ordinary callbacks; ``executor`` then names the executor kind of 
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
+from typing import Any
 
 from rclpy.node import Node
 
-from ehm.bag import DEFAULT_CHUNK_SIZE, BagWriter
+from ehm import runrecord
+from ehm.bag import DEFAULT_CHUNK_SIZE, BagWriter, qos_profile, type_hash
+from ehm.config import ConfigError
 from ehm.nodes.common import TOPIC_TYPES, load_config, message_class, node_kwargs, qos, run_node, stamp_ns
 
 #: Types whose CDR payload starts with a builtin_interfaces/Time (a Header's stamp or Clock.clock).
 _STAMP_FIRST = {t for t in TOPIC_TYPES.values() if t != "std_msgs/msg/Bool"}
+#: How often [s] the recorder looks for publishers of topics that are not in the bag yet.
+DISCOVERY_PERIOD = 0.25
+
+
+def offered_qos(profile) -> dict:
+    """An rclpy QoSProfile (as the graph reports a publisher's) as an ``offered_qos_profiles`` entry:
+    policy names as rmw spells them, durations in ns as reported (infinite = INT64_MAX ns)."""
+    return qos_profile(history=profile.history.name.lower(), depth=profile.depth,
+                       reliability=profile.reliability.name.lower(), durability=profile.durability.name.lower(),
+                       deadline_ns=profile.deadline.nanoseconds, lifespan_ns=profile.lifespan.nanoseconds,
+                       liveliness=profile.liveliness.name.lower(),
+                       liveliness_lease_duration_ns=profile.liveliness_lease_duration.nanoseconds,
+                       avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
 
 
 @dataclass(frozen=True)
@@ -46,6 +73,7 @@ class RecorderParams:
     best_effort: bool = False     # subscribe best effort (needed when the graph publishes best effort)
     executor: str = "single"
     poll_period: float = 0.01     # [s] between batch takes when run as its own process (0: callbacks)
+    run: dict[str, Any] = field(default_factory=dict)   # {name, scenario}: the run record's source
 
     def validate(self):
         if not (self.poll_period >= 0.0 and self.poll_period <= 1.0):
@@ -57,6 +85,8 @@ class RecorderParams:
             raise ValueError(f"topics: unknown topic(s) {unknown}; known: {sorted(TOPIC_TYPES)}")
         if self.chunk_size < 1024:
             raise ValueError(f"chunk_size must be >= 1024 bytes, got {self.chunk_size}")
+        if self.run and (set(self.run) - {"name", "scenario"} or not isinstance(self.run.get("scenario"), dict)):
+            raise ValueError("run must be {name: <run name>, scenario: <scenario mapping>}")
 
 
 class RecorderNode(Node):
@@ -65,19 +95,65 @@ class RecorderNode(Node):
         self.params = load_config(self, RecorderParams)
         self.executor_kind = self.params.executor
         self.poll_period = self.params.poll_period
+        record = self._run_record(self.params.run)
         self.writer = BagWriter(self.params.output, chunk_size=self.params.chunk_size,
-                                compression=self.params.compression)
+                                compression=self.params.compression,
+                                custom_data=runrecord.custom_data(record) if record else {})
+        if record is not None:
+            self.writer.add_attachment(runrecord.ATTACHMENT, runrecord.dump(record), runrecord.MEDIA_TYPE)
+            self.writer.add_metadata(runrecord.METADATA_RECORD, runrecord.summary(record))
         self._reported_failure = False
         self._subs = []   # (subscription, callback) per topic
         for topic in self.params.topics:
             msgtype = TOPIC_TYPES[topic]
-            self.writer.add_topic(topic, msgtype)
             cb = self._callback(topic, msgtype)
             sub = self.create_subscription(message_class(msgtype), topic, cb,
                                            qos(self.params.queue_depth, best_effort=self.params.best_effort),
                                            raw=True)
             self._subs.append((sub, cb))
-        self.get_logger().info(f"recording {len(self.params.topics)} topics to {self.params.output}")
+        self._last_discovery = 0.0
+        if not self.poll_period:   # spun by an executor: discovery on a timer (run_node's loop polls)
+            self._discovery_timer = self.create_timer(DISCOVERY_PERIOD, self.discover)
+        self.discover()
+        self.get_logger().info(f"recording {len(self.params.topics)} topics to {self.params.output}"
+                               + (f" (run record of '{record['run']}')" if record else " (no run record)"))
+
+    def _run_record(self, run: dict):
+        if not run:
+            return None
+        try:
+            return runrecord.run_record(str(run.get("name", "")), run["scenario"])
+        except (ConfigError, OSError, ValueError) as exc:   # the bag is still worth recording
+            self.get_logger().error(f"cannot build the run record ({exc}); recording without it")
+            return None
+
+    def _declare(self, topic: str, msgtype: str, infos=None) -> None:
+        """Put ``topic`` into the bag with what the graph reports for its publishers now."""
+        infos = self.get_publishers_info_by_topic(topic) if infos is None else infos
+        if not infos:
+            self.get_logger().warning(f"{topic}: no publisher in the graph at its first message; "
+                                      "recording it without offered QoS profiles")
+        digest = type_hash(msgtype)
+        offered = {str(i.topic_type_hash) for i in infos if str(i.topic_type_hash).startswith("RIHS01_")}
+        if offered and digest not in offered:
+            digest = sorted(offered)[0]
+            self.get_logger().error(f"{topic}: publishers offer type hash(es) {sorted(offered)}, the installed "
+                                    f"{msgtype} has {type_hash(msgtype)}; recording the publishers' (readers will "
+                                    "see that the bag's schema does not match its data)")
+        self.writer.add_topic(topic, msgtype, [offered_qos(i.qos_profile) for i in infos], digest)
+
+    def discover(self) -> int:
+        """Declare every subscribed topic that now has a publisher (returns how many were added)."""
+        self._last_discovery = time.monotonic()
+        n = 0
+        for topic in self.params.topics:
+            if self.writer.has_topic(topic):
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if infos:
+                self._declare(topic, TOPIC_TYPES[topic], infos)
+                n += 1
+        return n
 
     def _callback(self, topic: str, msgtype: str):
         from_payload = msgtype in _STAMP_FIRST
@@ -86,6 +162,8 @@ class RecorderNode(Node):
             t = stamp_ns(data) if from_payload else None
             if t is None:
                 t = self.get_clock().now().nanoseconds
+            if not self.writer.has_topic(topic):
+                self._declare(topic, msgtype)
             if not self.writer.write(topic, t, data) and not self._reported_failure:
                 self._reported_failure = True
                 self.get_logger().error(f"bag writer failed ({self.writer.error}); dropping messages, "
@@ -95,6 +173,8 @@ class RecorderNode(Node):
     def poll(self) -> int:
         """Take and write every message waiting in the subscriptions (the polling loop of ``run_node``);
         returns how many. Messages are written topic by topic; the bag's reader orders them by time."""
+        if time.monotonic() - self._last_discovery > DISCOVERY_PERIOD:
+            self.discover()
         n = 0
         for sub, cb in self._subs:
             handle = sub.handle
@@ -108,6 +188,10 @@ class RecorderNode(Node):
         return n
 
     def close(self):
+        try:
+            self.discover()   # publishers that appeared since the last look, even without a message
+        except Exception as exc:  # noqa: BLE001 - the graph may be going down; the bag matters more
+            self.get_logger().warning(f"last publisher discovery failed: {exc}")
         self.writer.close()
         self.get_logger().info(f"bag closed: {self.writer.message_count} messages"
                                + (f" (writer error: {self.writer.error})" if self.writer.failed else ""))
