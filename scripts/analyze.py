@@ -1,11 +1,28 @@
 #!/usr/bin/env python3
-"""Analyse recorded runs: scripts/analyze.py <bag> [<bag2> ...] [--out DIR].
+"""Analyse recorded runs: metrics, figures and, for the paper's cases, their targets.
 
-A <bag> is a rosbag2 directory or a run directory holding bag/ (as written by scripts/run.py). Writes
-metrics.json and the seed's figures (5.3 constrained case, 5.4 disturbance C1 vs C2, 5.5/5.6 working arm)
-into DIR (default: <run>/analysis, or <parent>/analysis for several runs), and prints the metrics table
-and the paper-case targets. Exit code 0 (targets are reported, not enforced; --strict makes a failed
-target exit 1).
+A BAG is a rosbag2 directory (metadata.yaml + MCAP) or a run directory holding bag/ (as scripts/run.py
+writes it). Several BAGs are analysed together as variants of one case (C1 vs C2, C1 vs C3).
+
+What each run is (scenario, the plant's and controller's parameters, software version) is read from the
+run record inside its bag; bags recorded before bags carried one fall back to the scenario.yaml beside
+them. The paper's cases (case1_constrained, case2_disturbance, arm_square) get the seed's figures
+(5.3; 5.4 with the parameter estimates against the plant's true values; 5.5; 5.6) and the targets
+(PASS / FAIL, or N/A with the reason when the run is too short for a target). Any other bag — another
+scenario, or none at all — is analysed generically (overview figure, no targets) and says so. Every run
+also gets an actuation figure (valve commands and saturation, head/rod pressures, pump flow and LS
+pressure where recorded).
+
+Writes metrics.json and the figures (PNG and SVG by default) into DIR (default: <run>/analysis, or
+<parent>/analysis for several runs) and prints the metrics and the targets.
+
+Exit codes: 0 done (targets are reported, not enforced), 1 with --strict if a target FAILs,
+2 bad input (no bag, unreadable bag, unknown format).
+
+Examples:
+  scripts/analyze.py bags/case1_constrained
+  scripts/analyze.py bags/case2_disturbance/C1 bags/case2_disturbance/C2 --formats png pdf
+  scripts/analyze.py /some/copied/bag --out /tmp/ana
 """
 
 from __future__ import annotations
@@ -18,24 +35,28 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
-from ehm.analysis.report import analyze, summary_lines  # noqa: E402
-
 
 def main(argv=None) -> int:
+    from ehm.analysis.plots import DEFAULT_FORMATS, FORMATS
+
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("bags", nargs="+", help="bag or run directories")
-    ap.add_argument("--out", help="output directory for metrics.json and PNGs")
-    ap.add_argument("--strict", action="store_true", help="exit 1 if a paper-case target fails")
+    ap.add_argument("bags", nargs="+", metavar="BAG", help="bag or run directories (variants of one case)")
+    ap.add_argument("--out", metavar="DIR", help="output directory for metrics.json and the figures")
+    ap.add_argument("--formats", nargs="+", default=list(DEFAULT_FORMATS), choices=FORMATS,
+                    help=f"figure formats (default: {' '.join(DEFAULT_FORMATS)})")
+    ap.add_argument("--strict", action="store_true", help="exit 1 if a paper-case target FAILs")
     a = ap.parse_args(argv)
+    from ehm.analysis.report import FAIL, analyze, summary_lines
+
     try:
-        result = analyze(a.bags, a.out)
+        result = analyze(a.bags, a.out, a.formats)
     except (FileNotFoundError, ValueError) as exc:
         print(f"[analyze] error: {exc}", file=sys.stderr)
         return 2
     print("\n".join(summary_lines(result)))
     for f in result["figures"]:
         print(f"[analyze] figure: {f}")
-    if a.strict and not all(t["pass"] for t in result["targets"]):
+    if a.strict and any(t["status"] == FAIL for t in result["targets"]):
         return 1
     return 0
 

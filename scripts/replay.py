@@ -3,8 +3,11 @@
 scripts/replay.py <bag> [--rate 2.0] [--topics /ehm/setpoints /ehm/cmd_vel] [--clock] [--loop]
 
 <bag> is a rosbag2 directory or a run directory holding bag/. Messages are republished as the recorded
-CDR bytes (no re-serialisation) with the recorded QoS-equivalent (reliable, keep-last); /clock is
-only republished with --clock (so nodes with use_sim_time can be driven from a bag). Ctrl-C stops.
+CDR bytes (no re-serialisation). Each topic is offered with the reliability and durability its original
+publishers offered (the bag's offered_qos_profiles; reliable if they differ or none were recorded) and
+a keep-last history of the graph's depth (history and depth are not discoverable, so not recorded), as
+`ros2 bag play` does. /clock is only republished with --clock (so nodes with use_sim_time can be driven
+from a bag). Ctrl-C stops.
 """
 
 from __future__ import annotations
@@ -17,6 +20,25 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
+
+
+def replay_qos(connection):
+    """The QoS to offer a recorded topic with: the original publishers' reliability and durability if
+    they all agree (rosbag2's adapt_offer_to_recorded_offers), else reliable volatile; the graph's
+    keep-last depth."""
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    from ehm.nodes.common import qos
+
+    offers = list(getattr(connection.ext, "offered_qos_profiles", []) or [])
+    profile = qos()
+    rel = {o.reliability.name for o in offers}
+    dur = {o.durability.name for o in offers}
+    if len(rel) == 1 and rel <= {"RELIABLE", "BEST_EFFORT"}:
+        profile.reliability = ReliabilityPolicy[rel.pop()]
+    if len(dur) == 1 and dur <= {"VOLATILE", "TRANSIENT_LOCAL"}:
+        profile.durability = DurabilityPolicy[dur.pop()]
+    return profile
 
 
 def main(argv=None) -> int:
@@ -43,7 +65,7 @@ def main(argv=None) -> int:
         return 2
     import rclpy
 
-    from ehm.nodes.common import message_class, qos
+    from ehm.nodes.common import message_class
 
     rclpy.init()
     node = rclpy.create_node("replay")
@@ -55,7 +77,8 @@ def main(argv=None) -> int:
             if not conns:
                 print("[replay] nothing to replay (topic filter?)", file=sys.stderr)
                 return 2
-            pubs = {c.topic: node.create_publisher(message_class(c.msgtype), c.topic, qos()) for c in conns}
+            pubs = {c.topic: node.create_publisher(message_class(c.msgtype), c.topic, replay_qos(c))
+                    for c in conns}
             end = time.monotonic() + a.start_delay
             while time.monotonic() < end:
                 rclpy.spin_once(node, timeout_sec=0.05)

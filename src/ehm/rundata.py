@@ -24,11 +24,15 @@ class RunData:
     p_rod: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))      # [Pa]
     supply_pressure: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [Pa]
     pump_flow: np.ndarray = field(default_factory=lambda: np.zeros(0))        # [m³/s]
+    load_sensing_pressure: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [Pa] (LS circuit)
+    head_flow: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # into the head chamber [m³/s]
+    rod_flow: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))   # out of the rod chamber [m³/s]
     tipping_moment: np.ndarray = field(default_factory=lambda: np.zeros(0))   # [N m]
     t_ctrl: np.ndarray = field(default_factory=lambda: np.zeros(0))
     ref_x: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))      # controller reference [m]
     ref_v: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
-    command: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    command: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))     # valve command (command_mode)
+    command_mode: str = ""                                                  # "spool" [-] | "flow" [m³/s]
     saturated: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
     parameter_names: tuple[str, ...] = ()
     parameter_estimates: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))

@@ -31,12 +31,24 @@ def find_bag(path: str | Path) -> Path:
     raise FileNotFoundError(f"no rosbag2 directory (metadata.yaml) at {p} or {p / 'bag'}")
 
 
+#: Topics the analysis reads (the others, e.g. /clock, are not deserialised).
+TOPICS = ("/ehm/cylinder_states", "/ehm/hydraulics", "/ehm/controller_state", "/ehm/planned", "/ehm/setpoints",
+          "/ehm/end_effector/desired", "/ehm/end_effector/measured")
+
+
+def command_mode(bag: Path) -> str:
+    """The ``mode`` of the run's first valve command ("spool" or "flow"; "" if none was recorded)."""
+    for _, _, _, msg in read_messages(bag, ["/ehm/valve_commands"]):
+        return str(msg.mode)
+    return ""
+
+
 def load_run(path: str | Path) -> RunData:
     """Time series of one recorded run."""
     bag = find_bag(path)
     states, hyd, ctrl, plans, sps, pdes, pmeas = [], {}, [], [], [], [], []
     names = None
-    for topic, _, _, msg in read_messages(bag):
+    for topic, _, _, msg in read_messages(bag, TOPICS):
         if topic == "/ehm/cylinder_states":
             states.append(msg)
             names = names or tuple(msg.name)
@@ -73,6 +85,11 @@ def load_run(path: str | Path) -> RunData:
         rd.p_rod = np.array([np.asarray(h.rod_pressure)[hidx] for h in hs])
         rd.supply_pressure = np.array([h.supply_pressure for h in hs])
         rd.pump_flow = np.array([h.pump_flow for h in hs])
+        rd.load_sensing_pressure = np.array([h.load_sensing_pressure for h in hs])
+        rd.head_flow = np.array([np.asarray(h.head_flow)[hidx] if len(h.head_flow) == n else np.full(n, np.nan)
+                                 for h in hs])
+        rd.rod_flow = np.array([np.asarray(h.rod_flow)[hidx] if len(h.rod_flow) == n else np.full(n, np.nan)
+                                for h in hs])
         rd.tipping_moment = np.array([h.tipping_moment for h in hs])
     if ctrl:
         cidx = order(ctrl[0].name)
@@ -81,6 +98,7 @@ def load_run(path: str | Path) -> RunData:
         rd.ref_x = np.array([np.asarray(m.reference_position)[cidx] for m in ctrl])
         rd.ref_v = np.array([np.asarray(m.reference_velocity)[cidx] for m in ctrl])
         rd.command = np.array([np.asarray(m.command)[cidx] for m in ctrl])
+        rd.command_mode = command_mode(bag)
         rd.saturated = np.array([np.asarray(m.saturated, dtype=bool)[cidx] for m in ctrl])
         rd.parameter_names = max((tuple(m.parameter_names) for m in ctrl), key=len)
         p = len(rd.parameter_names)

@@ -165,3 +165,36 @@ def run_metrics(rd: RunData) -> dict:
         out["pressure_min"] = float(min(np.min(rd.p_head), np.min(rd.p_rod)))
         out["pressure_max"] = float(max(np.max(rd.p_head), np.max(rd.p_rod)))
     return out
+
+
+def actuation_metrics(rd: RunData) -> dict:
+    """Per cylinder: share of control ticks with a saturated command, largest |command| (in the run's
+    command unit: spool [-] or flow [m³/s]), and the head/rod pressure ranges [Pa]."""
+    out = {}
+    for i, name in enumerate(rd.names):
+        m = {}
+        if rd.saturated.size:
+            m["saturated_fraction"] = float(np.mean(rd.saturated[:, i]))
+        if rd.command.size:
+            m["max_abs_command"] = _max_abs(rd.command[:, i])
+        if rd.p_head.size:
+            m["head_pressure_min"], m["head_pressure_max"] = float(np.min(rd.p_head[:, i])), float(np.max(rd.p_head[:, i]))
+            m["rod_pressure_min"], m["rod_pressure_max"] = float(np.min(rd.p_rod[:, i])), float(np.max(rd.p_rod[:, i]))
+        out[name] = m
+    if rd.pump_flow.size and np.any(rd.pump_flow != 0):
+        out["pump_flow_max"] = float(np.max(rd.pump_flow))
+    return out
+
+
+def parameter_metrics(rd: RunData, theta_true: np.ndarray) -> dict:
+    """θ̂ against the plant's true θ(t) (``theta_true`` at ``rd.t_ctrl``, shape (N, 6)), cylinder 0:
+    final θ̂, final θ and the relative error |θ̂ − θ|/|θ| at the end of the run, per parameter name."""
+    est = rd.parameter_estimates
+    if est.size == 0 or theta_true is None or theta_true.shape[0] != est.shape[0]:
+        return {}
+    out = {}
+    for j, name in enumerate(rd.parameter_names[:theta_true.shape[1]]):
+        e, t = float(est[-1, 0, j]), float(theta_true[-1, j])
+        out[name] = {"final_estimate": e, "final_true": t,
+                     "final_relative_error": abs(e - t) / abs(t) if t != 0 else math.nan}
+    return out
