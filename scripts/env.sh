@@ -1,7 +1,16 @@
+#!/usr/bin/env bash
 # Source me (bash/zsh): `source scripts/env.sh` — activates the ehm workspace in this shell.
 # Sets the venv, the ament/library/Python paths of the interface package (installed into the venv
 # prefix by scripts/setup.sh) and safe ROS defaults: traffic on this host only and a domain id.
 # Existing ROS_DOMAIN_ID / ROS_AUTOMATIC_DISCOVERY_RANGE values are kept.
+case "${1:-}" in -h|--help)
+  echo "usage: source scripts/env.sh"
+  echo
+  echo "Activates the ehm workspace in this shell: its .venv, the ament/library/Python paths of the"
+  echo "ehm_msgs interface package, and safe ROS defaults (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST,"
+  echo "ROS_DOMAIN_ID=42 unless set, the graph's Fast DDS profile). Run scripts/setup.sh first."
+  return 0 2>/dev/null || exit 0;;
+esac
 _ehm_root="$(cd "$(dirname "${BASH_SOURCE[0]:-${(%):-%x}}")/.." && pwd)"
 if [ ! -x "$_ehm_root/.venv/bin/python" ]; then
   echo "ehm: no .venv yet; run $_ehm_root/scripts/setup.sh first" >&2

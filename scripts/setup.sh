@@ -5,6 +5,17 @@
 # hashes stored in .venv/.ehm-stamps), so a second run with nothing changed takes a few seconds.
 # Works from any working directory. Environment: EHM_PYTHON (interpreter for the venv, default python3).
 set -euo pipefail
+case "${1:-}" in -h|--help)
+  cat <<'USAGE'
+usage: scripts/setup.sh
+
+Idempotent set-up of this workspace: creates .venv (Python 3.11, or $EHM_PYTHON), installs the pinned
+ros-jazzy-* wheels and requirements.txt, builds the msgs/ehm_msgs interface package with cmake and
+installs it into the venv prefix, and installs ehm editable. A step re-runs only when its inputs
+changed. scripts/demo.sh and scripts/test.sh call it themselves.
+USAGE
+  exit 0;;
+esac
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="$ROOT/.venv"
 STAMPS="$VENV/.ehm-stamps"
