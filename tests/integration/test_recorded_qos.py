@@ -9,6 +9,7 @@ exactly those offered profiles and type hashes.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -34,6 +35,14 @@ def _probe_offers(node, topics) -> dict:
     return out
 
 
+def _own_domain(offset: int) -> int:
+    """A domain id of this run alone, away from every test worker's own (tests/conftest.py gives worker i
+    base + i in 100..219): a publisher that outlives an earlier graph in discovery (a node killed at
+    shutdown stays in the graph until its lease ends) must not be mistaken for one of this graph's."""
+    own = int(os.environ["ROS_DOMAIN_ID"])
+    return 100 + (own - 100 + offset) % 120
+
+
 @pytest.mark.parametrize("best_effort", [False, True], ids=["reliable", "best_effort"])
 def test_metadata_yaml_records_the_live_graphs_offered_qos(tmp_path, best_effort):
     import rclpy
@@ -44,9 +53,11 @@ def test_metadata_yaml_records_the_live_graphs_offered_qos(tmp_path, best_effort
     mapping = deep_merge(load_scenario_mapping(ROOT / "config/scenarios/case1_constrained.yaml"),
                          {"mode": "realtime", "duration": 2.0})
     extra = {"all": {"best_effort": True}} if best_effort else {}
-    g = GraphRun("qos", mapping, tmp_path / "run", record=True, executor="events", extra_node_options=extra)
+    domain = _own_domain(80 if best_effort else 40)
+    g = GraphRun("qos", mapping, tmp_path / "run", record=True, executor="events", extra_node_options=extra,
+                 domain_id=domain)
     ctx = rclpy.Context()
-    rclpy.init(context=ctx)
+    rclpy.init(context=ctx, domain_id=domain)
     node = rclpy.create_node("qos_probe", context=ctx)
     live: dict = {}
 
