@@ -3,7 +3,10 @@
 scripts/bag_recover.py <damaged bag dir or .mcap> <new bag dir>
 
 Every complete message up to the tear is kept (the recorder writes 16 KiB chunks, so at most the last
-chunk is lost); prints messages recovered per topic.
+chunk is lost), with each channel's offered QoS profiles and type hash; so are the run record
+attachment (ehm/run_record.yaml), the metadata records and metadata.yaml's custom_data, so the recovered
+bag is still analysed as the run it was. Prints messages recovered per topic; exit code 0 if anything
+was recovered, 1 if nothing, 2 for a missing source or an existing destination.
 """
 
 from __future__ import annotations

@@ -271,6 +271,9 @@ def analyze(paths: Sequence[str | Path], out: Optional[str | Path] = None,
         for r in runs:
             figs += plots.fig_overview(r.rd, out / f"overview_{r.label}", formats,
                                        title=f"{r.label}: {r.scenario.get('name', 'no scenario')} ({r.rd.controller})")
+            if "tool_path" in r.metrics:
+                figs += plots.fig_tool_path([(r.label, r.rd)], out / f"tool_path_{r.label}", formats,
+                                            title=f"{r.label}: tool-point path; arrows: direction of travel")
             if r.rd.parameter_names:
                 theta = true_theta_of_record(r.record, r.rd.t_ctrl)
                 figs += plots.fig_parameters([(r.label, r.rd)], out / f"parameters_{r.label}",
