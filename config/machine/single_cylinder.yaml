@@ -54,3 +54,52 @@ plant:
 case2_disturbance:
   components:
     - {kind: step, amplitude: 1000.0, start_time: 2.0}   # N, s
+
+# CAN mapping of the rig (ehm.hardware.config.CanConfig; frames and raw scaling in the DBC). The bridge
+# sends per-section solenoid currents, reads the sensors; the simulated ECU (python -m ehm.hardware.ecu)
+# plays the rig behind the bus. SI value of a sensor = scale * (DBC physical value) + offset.
+can:
+  dbc: config/machine/can/single_cylinder_rig.dbc
+  command_mode: spool           # the controller's ValveCommand mode for this machine
+  bus: {interface: socketcan, channel: can0, bitrate: 1000000, max_load: 0.6}
+  heartbeat: Bridge_Heartbeat
+  status: ECU_Status
+  sections:
+    - name: cylinder
+      message: Valve_Cylinder
+      sign: 1                   # solenoid A extends
+      command_deadband: 0.002   # |u| below this -> neutral
+      current_min: 300.0        # mA, spool starts to meter here (deadband compensation: u -> 300 + |u|*900)
+      current_max: 1200.0       # mA at full opening (12 V proportional solenoid)
+      # mA/s: full travel in 4.5 ms, faster than the spool itself (omega = 120 rad/s -> 8 ms time
+      # constant), so the ramps do not slow the closed loop; they only cut steps off the solenoid
+      ramp_up: 2.0e+5
+      ramp_down: 2.0e+5
+  cylinders:
+    - name: cylinder
+      # magnetostrictive sensor: the magnet at the fully retracted rod reads 30.0 mm
+      position: {message: Position_Cylinder, signal: Position, scale: 1.0e-3, offset: -0.030, range: [-0.005, 0.505]}
+      velocity: {message: Position_Cylinder, signal: Velocity, scale: 1.0e-3, offset: 0.0, range: [-1.5, 1.5]}
+      head_pressure: {message: Pressure_Cylinder, signal: HeadPressure, scale: 1.0e+5, offset: 0.0, range: [-1.0e+5, 1.7e+7]}
+      rod_pressure: {message: Pressure_Cylinder, signal: RodPressure, scale: 1.0e+5, offset: 0.0, range: [-1.0e+5, 1.7e+7]}
+  supply_pressure: {message: Pressure_Cylinder, signal: SupplyPressure, scale: 1.0e+5, offset: 0.0, range: [-1.0e+5, 1.7e+7]}
+  load_sensing_pressure: null   # constant-pressure supply: no LS signal
+  tank_pressure: 0.0            # Pa, not measured
+  timeouts:
+    command: 0.05               # s, no valid ValveCommand -> neutral frames (the actuation node's input_timeout)
+    sensor: 0.02                # s, 20 cycles of the 1 ms sensor frames (margin for a non-real-time OS)
+    ecu_status: 0.04            # s, 4 cycles of ECU_Status
+    heartbeat: 0.04             # s, 4 heartbeat cycles: the ECU's watchdog on the bridge
+    reconnect: 0.5              # s between attempts to reopen a failed bus
+  safety:
+    enable_delay: 0.05          # s all enable conditions must hold
+    max_lost_frames: 2          # counter steps up to 3 tolerated (and counted)
+    stuck_time: 0.1             # s without a position change while motion is expected
+    stuck_opening: 0.05         # at this opening the rig moves >= 10 mm/s: 1 um (one count) in < 0.1 ms
+    stuck_velocity: 0.01        # m/s measured while the position does not change -> stuck
+    end_margin: 0.002           # m, no stuck check when driven into an end stop within this
+    latch_faults: true          # a fault stays until reset
+    recovery_time: 0.2          # s (only with latch_faults false)
+    error_passive: neutral
+  ecu:
+    valve_truth: {}             # simulated ECU: the valve's true current characteristic = the calibration

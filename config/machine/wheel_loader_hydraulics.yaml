@@ -76,3 +76,60 @@ hydraulics:
     pressure_quantisation: 0.0
   substeps: 2                 # RK4 substeps per 1 ms control period (h = 0.5 ms)
   backend: auto               # auto | numba | python: compiled kernel (same bits) or the Python reference
+
+# CAN mapping of the valve block and the sensors (ehm.hardware.config.CanConfig; frames and raw scaling
+# in the DBC). Rates: spool commands and positions every 2 ms, pressures every 5 ms (the 1 Mbit/s bus
+# cannot carry all ten frames every 1 ms: see the DBC comment). SI = scale * (DBC value) + offset.
+can:
+  dbc: config/machine/can/wheel_loader_valves.dbc
+  command_mode: flow            # the lightweight / open-loop controllers command flows
+  bus: {interface: socketcan, channel: can0, bitrate: 1000000, max_load: 0.6}
+  heartbeat: Bridge_Heartbeat
+  status: ECU_Status
+  # flow_extend / flow_retract: the sections' calibrated compensated flow at full opening [m³/s] (the
+  # data-sheet values, equal to nominal_flow_head / nominal_flow_rod above); currents of 24 V solenoids
+  sections:
+    - {name: boom, message: Valve_Boom, sign: 1, command_deadband: 0.002, current_min: 200.0, current_max: 700.0,
+       ramp_up: 5.0e+4, ramp_down: 5.0e+4, flow_extend: 5.0e-4, flow_retract: 3.5e-4}
+    # the arm section is plumbed the other way round: solenoid B extends the arm cylinder
+    - {name: arm, message: Valve_Arm, sign: -1, command_deadband: 0.002, current_min: 200.0, current_max: 700.0,
+       ramp_up: 5.0e+4, ramp_down: 5.0e+4, flow_extend: 4.2e-4, flow_retract: 3.0e-4}
+    - {name: tilt, message: Valve_Tilt, sign: 1, command_deadband: 0.002, current_min: 200.0, current_max: 700.0,
+       ramp_up: 5.0e+4, ramp_down: 5.0e+4, flow_extend: 3.3e-4, flow_retract: 2.4e-4}
+  cylinders:
+    - name: boom
+      position: {message: Position_Boom, signal: Position, scale: 1.0e-3, offset: -0.0405, range: [-0.005, 0.455]}
+      velocity: {message: Position_Boom, signal: Velocity, scale: 1.0e-3, offset: 0.0, range: [-1.0, 1.0]}
+      head_pressure: {message: Pressure_Boom, signal: HeadPressure, scale: 1.0e+5, offset: 0.0, range: [-1.0e+5, 2.6e+7]}
+      rod_pressure: {message: Pressure_Boom, signal: RodPressure, scale: 1.0e+5, offset: 0.0, range: [-1.0e+5, 2.6e+7]}
+    - name: arm
+      position: {message: Position_Arm, signal: Position, scale: 1.0e-3, offset: -0.0352, range: [-0.005, 0.405]}
+      velocity: {message: Position_Arm, signal: Velocity, scale: 1.0e-3, offset: 0.0, range: [-1.0, 1.0]}
+      head_pressure: {message: Pressure_Arm, signal: HeadPressure, scale: 1.0e+5, offset: 0.0, range: [-1.0e+5, 2.6e+7]}
+      rod_pressure: {message: Pressure_Arm, signal: RodPressure, scale: 1.0e+5, offset: 0.0, range: [-1.0e+5, 2.6e+7]}
+    - name: tilt
+      position: {message: Position_Tilt, signal: Position, scale: 1.0e-3, offset: -0.0318, range: [-0.005, 0.305]}
+      velocity: {message: Position_Tilt, signal: Velocity, scale: 1.0e-3, offset: 0.0, range: [-1.0, 1.0]}
+      head_pressure: {message: Pressure_Tilt, signal: HeadPressure, scale: 1.0e+5, offset: 0.0, range: [-1.0e+5, 2.6e+7]}
+      rod_pressure: {message: Pressure_Tilt, signal: RodPressure, scale: 1.0e+5, offset: 0.0, range: [-1.0e+5, 2.6e+7]}
+  supply_pressure: {message: Pump_Pressures, signal: SupplyPressure, scale: 1.0e+5, offset: 0.0, range: [-1.0e+5, 2.6e+7]}
+  load_sensing_pressure: {message: Pump_Pressures, signal: LoadSensingPressure, scale: 1.0e+5, offset: 0.0, range: [-1.0e+5, 2.6e+7]}
+  tank_pressure: 0.0            # Pa, not measured
+  timeouts:
+    command: 0.05               # s, no valid ValveCommand -> neutral frames
+    sensor: 0.025               # s, 5 cycles of the 5 ms pressure frames
+    ecu_status: 0.04
+    heartbeat: 0.04
+    reconnect: 0.5
+  safety:
+    enable_delay: 0.05
+    max_lost_frames: 2
+    stuck_time: 0.3             # s: an LS section starts to move only once the pump (30 ms lag) exceeds the load
+    stuck_opening: 0.05
+    stuck_velocity: 0.01
+    end_margin: 0.002
+    latch_faults: true
+    recovery_time: 0.2
+    error_passive: neutral
+  ecu:
+    valve_truth: {}
