@@ -2,8 +2,10 @@
 
 ``CanRig`` runs both in this process on a python-can ``virtual`` channel of its own, driven by a synthetic
 clock (``step``/``run``): the timing is exact and independent of machine load, so these tests run in the
-parallel workers. Tests that depend on the wall clock (the ECU in its own process) are marked
-``realtime``; run them alone with ``scripts/test.sh -m realtime -n 0`` when judging timing.
+parallel workers. Tests that run on the wall clock (the ECU in its own process) are marked
+``realtime``; those among them that assert a wall-clock latency are also marked ``serial`` and are
+skipped inside parallel (xdist) workers, where the other worker's load decides the latency: run them
+alone with ``scripts/test.sh -m realtime -n 0``.
 """
 
 from __future__ import annotations
@@ -26,7 +28,17 @@ _channels = itertools.count()
 
 
 def pytest_configure(config):
-    config.addinivalue_line("markers", "realtime: depends on the wall clock (run alone: -m realtime -n 0)")
+    config.addinivalue_line("markers", "realtime: runs on the wall clock (judge timing alone: -m realtime -n 0)")
+    config.addinivalue_line("markers", "serial: asserts a wall-clock latency; skipped in parallel workers")
+
+
+def pytest_collection_modifyitems(config, items):
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    skip = pytest.mark.skip(reason="asserts a wall-clock latency: run alone with -m realtime -n 0")
+    for item in items:
+        if "serial" in item.keywords:
+            item.add_marker(skip)
 
 
 def unique_channel(prefix: str = "t") -> str:

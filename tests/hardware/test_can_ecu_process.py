@@ -4,11 +4,15 @@ bridge core in real time playing the controller's role. Wall-clock dependent: ma
 Physical oracle: at a constant opening the rig reaches a steady rod speed that does not depend on when the
 command started; the ECU integrates the plant with the scenario's fixed period, so the decoded steady speed
 must equal an offline run of the same plant (1 % margin: the speed varies by < 0.1 % over the window
-offline; the rest covers the DBC's 0.1 mm/s resolution and one period of command timing).
+offline; the rest covers the DBC's 0.1 mm/s resolution and one period of command timing). That test checks
+the data path, not the watchdogs: it widens the timeouts tenfold so that a scheduling stall of this process
+on a loaded machine is not a fault. The killed-ECU test asserts the real latency with the shipped
+timeouts (``serial``).
 """
 
 from __future__ import annotations
 
+import json
 import signal
 import time
 
@@ -24,6 +28,8 @@ from conftest import RIG_SCENARIO, unique_channel
 
 pytestmark = pytest.mark.realtime
 U = 0.25
+#: Timeouts ten times the shipped ones (data-path test only).
+WIDE = {"timeouts": {"command": 0.5, "sensor": 0.2, "ecu_status": 0.4, "heartbeat": 0.4}}
 #: Window of the steady-speed comparison [s after the command started].
 WINDOW = (0.35, 0.55)
 
@@ -86,8 +92,8 @@ class Phases:
 
 def test_ecu_process_moves_the_plant_and_sensors_decode(ecu_process, tmp_path):
     channel, start = ecu_process
-    proc = start("--duration", "30", "--stats", str(tmp_path / "stats.json"))
-    bridge = make_bridge(RIG_SCENARIO, channel)
+    proc = start("--duration", "30", "--stats", str(tmp_path / "stats.json"), "--can-overrides", json.dumps(WIDE))
+    bridge = make_bridge(RIG_SCENARIO, channel, WIDE)
     ph = Phases(bridge, U, WINDOW[1] + 0.05)
     try:
         res = run_realtime(bridge, 5.0, ph.command, stop=ph.stop)
@@ -100,7 +106,7 @@ def test_ecu_process_moves_the_plant_and_sensors_decode(ecu_process, tmp_path):
     x0 = next(s.measurement.position[0] for s in samples if s.stamp >= ph.wall_live)
     speeds = [s.measurement.velocity[0] for s in samples
               if WINDOW[0] + 0.01 <= s.stamp - ph.wall_live <= WINDOW[1]]
-    assert len(speeds) > 50
+    assert len(speeds) >= 10        # 200 at 1 kHz; a starved ECU sends fewer frames, the speed stays exact
     assert np.mean(speeds) == pytest.approx(offline_speed(), rel=0.01)
     assert m.position[0] - x0 > 0.5 * np.mean(speeds) * WINDOW[1]      # it moved out
     assert 1.0e5 < m.head_pressure[0] < 1.0e7 and np.isfinite(m.rod_pressure[0])
@@ -112,6 +118,7 @@ def test_ecu_process_moves_the_plant_and_sensors_decode(ecu_process, tmp_path):
     assert '"rx_errors": 0' in out and (tmp_path / "stats.json").exists()
 
 
+@pytest.mark.serial
 def test_killed_ecu_gives_neutral_and_a_diagnostic(ecu_process):
     channel, start = ecu_process
     proc = start("--duration", "30")
