@@ -150,13 +150,13 @@ class CanBridge:
             for cb in self.on_sample:
                 cb(sample)
         openings = [o.metering / o.section.span for o in self.outputs]
-        state = self.safety.evaluate(now, self.decoder.values, openings)
+        self.safety.evaluate(now, self.decoder.values, openings)
         live = self.safety.output_enabled and self.safety.command_fresh(now)
         if self.link.is_open:
             self._transmit(now, live)
         self._bus_events(now)   # a send may have failed the bus
         self._live = live and self.link.is_open
-        return BridgeStatus(self.safety.state if self.link.is_open else state, self._live, n_new)
+        return BridgeStatus(self.safety.state, self._live, n_new)
 
     def _transmit(self, now: float, live: bool) -> None:
         cfg = self.config
