@@ -1,5 +1,10 @@
 """Best-effort QoS with 10 % injected message loss on every control topic (real-time graph, in-process):
-tracking degrades gracefully and stays stable."""
+tracking degrades gracefully and stays stable.
+
+Marked ``timing``: the real-time graph runs on the wall clock, so scripts/test.sh runs this in its serial
+phase. How well one Python process holds the 1 kHz loop on a loaded 2-core machine is not what this test
+judges (scripts/bench_realtime.py measures that): the run with loss is compared with the run without loss
+on the same path, with margins that come from the scenario's physics."""
 
 from __future__ import annotations
 
@@ -14,7 +19,7 @@ from ehm.config import ConfigError
 from ehm.nodes.inprocess import run_inprocess
 from ehm.sim.scenario import deep_merge, load_scenario_mapping
 
-pytestmark = [pytest.mark.e2e, pytest.mark.ros]
+pytestmark = [pytest.mark.e2e, pytest.mark.ros, pytest.mark.timing]
 SCEN = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 
 
@@ -36,7 +41,12 @@ def test_ten_percent_loss_degrades_gracefully(tmp_path):
     # graceful: same order of tracking error, bounded, finite, no oscillation building up
     assert np.all(np.isfinite(rd1.x)) and np.all(np.isfinite(rd1.command))
     assert m1["rms_x_minus_xp"] < 3.0 * m0["rms_x_minus_xp"] + 5e-5, (m0, m1)
-    assert m1["max_x_minus_xp"] < 2e-3
+    # The peak error of a real-time run is set by its longest stall: the rod moves at up to the planner's
+    # bound v_max = 0.20 m/s, i.e. 2 mm per 10 ms (one planner period). Losing a tenth of the messages may
+    # cost one more planner period at full speed on top of twice the loss-free run's peak; an unstable
+    # loop grows far beyond that (tens of mm).
+    v_max = 0.20
+    assert m1["max_x_minus_xp"] < 2.0 * m0["max_x_minus_xp"] + v_max * 0.010, (m0, m1)
     assert m1["rms_x_minus_xp_last_quarter"] < 3.0 * m0["rms_x_minus_xp_last_quarter"] + 5e-5
 
 

@@ -31,6 +31,7 @@ def _script(*args, timeout=180, **kw):
                           cwd=kw.get("cwd", "/"))
 
 
+@pytest.mark.timing          # the replay runs at 4x on the wall clock while a subscriber counts
 def test_run_analyze_replay(tmp_path):
     out = tmp_path / "c1"
     r = _script(ROOT / "scripts" / "run.py", ROOT / "config/scenarios/case1_constrained.yaml", "--duration", "1.5",

@@ -4,8 +4,8 @@
 clock (``step``/``run``): the timing is exact and independent of machine load, so these tests run in the
 parallel workers. Tests that run on the wall clock (the ECU in its own process) are marked
 ``realtime``; those among them that assert a wall-clock latency are also marked ``serial`` and are
-skipped inside parallel (xdist) workers, where the other worker's load decides the latency: run them
-alone with ``scripts/test.sh -m realtime -n 0``.
+skipped inside parallel (xdist) workers, where the other worker's load decides the latency. Both get the
+``timing`` marker, so scripts/test.sh runs them in its serial phase, beside no other worker.
 """
 
 from __future__ import annotations
@@ -28,14 +28,18 @@ _channels = itertools.count()
 
 
 def pytest_configure(config):
-    config.addinivalue_line("markers", "realtime: runs on the wall clock (judge timing alone: -m realtime -n 0)")
+    config.addinivalue_line("markers", "realtime: runs on the wall clock (also marked timing: serial phase)")
     config.addinivalue_line("markers", "serial: asserts a wall-clock latency; skipped in parallel workers")
 
 
 def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if "realtime" in item.keywords or "serial" in item.keywords:
+            item.add_marker(pytest.mark.timing)
     if not os.environ.get("PYTEST_XDIST_WORKER"):
         return
-    skip = pytest.mark.skip(reason="asserts a wall-clock latency: run alone with -m realtime -n 0")
+    skip = pytest.mark.skip(reason="asserts a wall-clock latency: runs in the serial (timing) phase of "
+                                   "scripts/test.sh, or alone with -m timing -n 0")
     for item in items:
         if "serial" in item.keywords:
             item.add_marker(skip)

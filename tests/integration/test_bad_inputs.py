@@ -42,7 +42,7 @@ from ehm.sim.layers import CommandLayer, ControlLayer, PlanningLayer, tick_time
 from ehm.sim.scenario import deep_merge, expand_variants, load_scenario_mapping, scenario_from_mapping
 from ros_helpers import ros_context, spin_until
 
-pytestmark = pytest.mark.ros
+pytestmark = [pytest.mark.ros, pytest.mark.timing]   # rigs with wall-clock lockstep timeouts of 50-200 ms
 REPO = Path(__file__).resolve().parents[2]
 SCEN = REPO / "config" / "scenarios"
 PERIOD_NS = 1_000_000          # control period of every scenario used here (1 kHz) [ns]

@@ -18,7 +18,7 @@ import yaml
 from ehm.runner import GraphRun
 from ehm.sim.scenario import deep_merge, load_scenario_mapping
 
-pytestmark = [pytest.mark.ros]
+pytestmark = [pytest.mark.ros, pytest.mark.timing]   # real-time graphs on the wall clock
 ROOT = Path(__file__).resolve().parents[2]
 CONTROL_TOPICS = {"/ehm/planned", "/ehm/valve_commands", "/ehm/cylinder_states", "/ehm/hydraulics"}
 

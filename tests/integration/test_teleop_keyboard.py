@@ -23,6 +23,7 @@ WAIT = 15.0  # s, generous upper bound for discovery on a loaded machine
 
 
 @pytest.mark.ros
+@pytest.mark.timing          # the teleop graph runs in real time on the wall clock
 @pytest.mark.timeout(120)
 def test_keyboard_teleop_through_a_pty(monkeypatch):
     import rclpy
