@@ -8,7 +8,7 @@ mode: sim
 rates: {control: 1000.0, planner: 100.0, command: 20.0}
 plant:
   kind: cylinder
-  machine: config/machine/single_cylinder.yaml
+  machine: config/machine/single_cylinder_as_built.yaml   # as built; the controller has the data sheet
   initial_position: [0.05]
   seed: 0
 command:
@@ -28,3 +28,10 @@ planner:
   a_max: [1.0]
 controller:
   kind: arc
+# C1 against the rig as built (the paper case); the exact-model reference (plant = the controller's data sheet)
+# and the PID baseline (config/control/pid.yaml) on both.
+variants:
+  C1: {controller: {kind: arc}}
+  PID: {controller: {kind: pid}}
+  C1_exact: {controller: {kind: arc}, plant: {machine: config/machine/single_cylinder.yaml}}
+  PID_exact: {controller: {kind: pid}, plant: {machine: config/machine/single_cylinder.yaml}}

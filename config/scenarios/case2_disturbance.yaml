@@ -13,7 +13,7 @@ mode: sim
 rates: {control: 1000.0, planner: 100.0, command: 20.0}
 plant:
   kind: cylinder
-  machine: config/machine/single_cylinder.yaml
+  machine: config/machine/single_cylinder_as_built.yaml   # as built; the controller has the data sheet
   initial_position: [0.25]
   force_profile:
     - {kind: step, amplitude: 1000.0, start_time: 2.0}   # N, positive pushes the rod out
@@ -39,3 +39,8 @@ controller:
 variants:
   C1: {controller: {kind: arc}}
   C2: {controller: {kind: drc}}
+  PID: {controller: {kind: pid}}
+  # exact-model reference: the plant is the controller's data sheet
+  C1_exact: {controller: {kind: arc}, plant: {machine: config/machine/single_cylinder.yaml}}
+  C2_exact: {controller: {kind: drc}, plant: {machine: config/machine/single_cylinder.yaml}}
+  PID_exact: {controller: {kind: pid}, plant: {machine: config/machine/single_cylinder.yaml}}

@@ -3,12 +3,13 @@
 The single-cylinder rig's plant (``ehm.plant.cylinder``) is the seed's model (4.1)–(4.3); the uncertain
 parameter vector the ARC controller adapts (seed §4.1, ``ehm.control.arc.PARAMETER_NAMES``) is
 
-    θ = [θ1, θ2, θ3, θ4, θ5, θ6] = [1/m, b_v/m, b_c/m, F_dn/m, βe, βe·C_i]
+    θ = [θ1, θ2, θ3, θ4, θ5, θ6, θ7] = [1/m, b_v/m, b_c/m, F_dn/m, βe, βe·C_i, βe·k_v]
 
 with m the moving mass [kg], b_v the viscous friction [N·s/m], b_c the Coulomb friction amplitude [N],
 F_dn the nominal lumped load [N] — here the plant's constant load plus its external force profile at
 time t, so θ4 is time-varying when a force step acts —, βe the bulk modulus [Pa] and C_i the internal
-leakage coefficient [m³/(s·Pa)]. :func:`true_theta` evaluates it from a plant parameter mapping (a
+leakage coefficient [m³/(s·Pa)] and k_v the valve's flow gain relative to the controller's data sheet
+(plant kq1 / nominal kq1; only known given that nominal, else θ7 is left out). :func:`true_theta` evaluates it from a plant parameter mapping (a
 machine file's ``plant`` section with the scenario's overrides, as a bag's run record stores it:
 ``ehm.runrecord.plant_parameters``).
 
@@ -23,8 +24,9 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 #: Symbols and units of θ (seed §4.1), in the order of ehm.control.arc.PARAMETER_NAMES.
-THETA_SYMBOLS = (r"$1/m$", r"$b_v/m$", r"$b_c/m$", r"$F_{dn}/m$", r"$\beta_e$", r"$\beta_e C_i$")
-THETA_UNITS = ("1/kg", "1/s", "m/s²", "m/s²", "Pa", "m³/s")
+THETA_SYMBOLS = (r"$1/m$", r"$b_v/m$", r"$b_c/m$", r"$F_{dn}/m$", r"$\beta_e$", r"$\beta_e C_i$",
+                 r"$\beta_e k_v$")
+THETA_UNITS = ("1/kg", "1/s", "m/s²", "m/s²", "Pa", "m³/s", "Pa")
 
 
 def force_profile_values(components: Sequence[Mapping[str, Any]] | None, t) -> np.ndarray:
@@ -43,8 +45,11 @@ def true_load(plant: Mapping[str, Any], t, force_profile: Sequence[Mapping[str, 
     return float(plant.get("constant_load", 0.0)) + force_profile_values(force_profile, t)
 
 
-def true_theta(plant: Mapping[str, Any], t, force_profile: Sequence[Mapping[str, Any]] | None = None) -> np.ndarray:
-    """θ(t) = [1/m, b_v/m, b_c/m, F_dn(t)/m, βe, βe·C_i] of a cylinder-rig plant mapping, shape (len(t), 6).
+def true_theta(plant: Mapping[str, Any], t, force_profile: Sequence[Mapping[str, Any]] | None = None,
+               nominal_flow_gain: Optional[float] = None) -> np.ndarray:
+    """θ(t) = [1/m, b_v/m, b_c/m, F_dn(t)/m, βe, βe·C_i(, βe·k_v)] of a cylinder-rig plant mapping, shape
+    (len(t), 6), or (len(t), 7) when ``nominal_flow_gain`` (the controller's data-sheet kq1 [m³/(s·√Pa)]) is
+    given: k_v = plant ``valve.kq1`` / nominal_flow_gain.
 
     ``plant`` needs ``mass`` [kg] (> 0), ``viscous_friction`` [N·s/m], ``coulomb_friction`` [N],
     ``bulk_modulus`` [Pa], ``leakage`` [m³/(s·Pa)] and optionally ``constant_load`` [N]; ``force_profile``
@@ -55,14 +60,26 @@ def true_theta(plant: Mapping[str, Any], t, force_profile: Sequence[Mapping[str,
     if not m > 0:
         raise ValueError(f"plant mass must be > 0 kg, got {m}")
     f_dn = true_load(plant, t, force_profile)
-    th = np.empty((f_dn.size, 6))
+    th = np.empty((f_dn.size, 6 if nominal_flow_gain is None else 7))
     th[:, 0] = 1.0 / m
     th[:, 1] = float(plant["viscous_friction"]) / m
     th[:, 2] = float(plant["coulomb_friction"]) / m
     th[:, 3] = f_dn / m
     th[:, 4] = float(plant["bulk_modulus"])
     th[:, 5] = float(plant["bulk_modulus"]) * float(plant["leakage"])
+    if nominal_flow_gain is not None:
+        if not float(nominal_flow_gain) > 0:
+            raise ValueError(f"nominal_flow_gain must be > 0, got {nominal_flow_gain}")
+        th[:, 6] = float(plant["bulk_modulus"]) * float(plant["valve"]["kq1"]) / float(nominal_flow_gain)
     return th
+
+
+def nominal_flow_gain_of(controller: Optional[Mapping[str, Any]]) -> Optional[float]:
+    """The data-sheet kq1 [m³/(s·√Pa)] of an ARC parameter mapping (``cylinders.cylinder.flow_gain_head``)."""
+    try:
+        return float(controller["cylinders"]["cylinder"]["flow_gain_head"])
+    except (KeyError, TypeError, ValueError):
+        return None
 
 
 def true_theta_of_record(record: Optional[Mapping[str, Any]], t) -> Optional[np.ndarray]:
@@ -75,7 +92,8 @@ def true_theta_of_record(record: Optional[Mapping[str, Any]], t) -> Optional[np.
     from ehm.runrecord import plant_parameters
 
     try:
-        return true_theta(plant_parameters(record), t, plant_cfg.get("force_profile"))
+        kq = nominal_flow_gain_of((record.get("resolved") or {}).get("controller"))
+        return true_theta(plant_parameters(record), t, plant_cfg.get("force_profile"), kq)
     except (KeyError, TypeError, ValueError):
         return None
 

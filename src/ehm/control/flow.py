@@ -14,6 +14,7 @@ the opposite sign). Q is clipped to ±flow_limit; ``saturated`` reports it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,16 +44,49 @@ class FlowCylinderModel:
 
 
 @dataclass(frozen=True)
+class LightweightCylinderModel(FlowCylinderModel):
+    """Data-sheet numbers of one cylinder for the lightweight controller's damping terms.
+
+    head_area, rod_area [m²], flow_limit [m³/s] as :class:`FlowCylinderModel`; stroke L [m],
+    dead_volume_head, dead_volume_rod [m³] (V1 = V01 + A1·x, V2 = V02 + A2·(L − x)) and effective_mass
+    m_eff [kg] (the arm's inertia as this cylinder sees it, a nominal value over the workspace) set the
+    pose-scheduled pressure-feedback gain; 0 for effective_mass switches that cylinder's feedback off.
+    """
+
+    stroke: float = 0.5
+    dead_volume_head: float = 3.0e-4
+    dead_volume_rod: float = 3.0e-4
+    effective_mass: float = 0.0
+
+    def validate(self):
+        super().validate()
+        for name in ("stroke", "dead_volume_head", "dead_volume_rod"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if not self.effective_mass >= 0.0:
+            raise ValueError(f"effective_mass must be >= 0, got {self.effective_mass!r}")
+
+
+@dataclass(frozen=True)
 class LightweightParams:
     """Lightweight controller gains (``config/control/lightweight.yaml``).
 
-    kp : position gain k_p [1/s] (≥ 0). kv : velocity gain k_v [-] (≥ 0).
-    cylinders : dict name -> FlowCylinderModel.
+    kp : position gain k_p [1/s] (≥ 0). kv : velocity gain k_v [-] (≥ 0), on the filtered velocity.
+    velocity_filter : time constant T_v of the first-order filter of the measured ẋ [s] (> 0).
+    pressure_damping : damping ratio ζ_p [-] (≥ 0) the pressure feedback adds to the cylinder's hydraulic
+    mode (0: no pressure feedback, the law then reads no pressures). pressure_filter : corner ω_f [rad/s] of
+    the high-pass on the hydraulic force (> 0): static loads pass, the oscillation is fed back.
+    bulk_modulus : data-sheet βe [Pa] of the stiffness k_h(x).
+    cylinders : dict name -> LightweightCylinderModel.
     """
 
     kp: float
     kv: float
-    cylinders: dict[str, FlowCylinderModel]
+    cylinders: dict[str, LightweightCylinderModel]
+    velocity_filter: float = 0.01
+    pressure_damping: float = 0.0
+    pressure_filter: float = 5.0
+    bulk_modulus: float = 7.0e8
 
     def validate(self):
         """Raise ValueError for negative gains or no cylinders."""
@@ -60,6 +94,10 @@ class LightweightParams:
             raise ValueError(f"kp, kv must be >= 0, got {self.kp}, {self.kv}")
         if not self.cylinders:
             raise ValueError("cylinders must name at least one cylinder")
+        if not (self.velocity_filter > 0.0 and self.pressure_filter > 0.0 and self.bulk_modulus > 0.0):
+            raise ValueError("velocity_filter, pressure_filter and bulk_modulus must be > 0")
+        if not self.pressure_damping >= 0.0:
+            raise ValueError(f"pressure_damping must be >= 0, got {self.pressure_damping}")
 
 
 @dataclass(frozen=True)
@@ -124,8 +162,18 @@ class _FlowController:
                                 load_force_estimate=np.full(n, np.nan), ok=True, status=STATUS_OK)
 
 
-class LightweightController(_FlowController):
-    """Seed §4.2 lightweight PD + velocity feed-forward controller (mode ``"flow"``, kind ``"lightweight"``).
+class LightweightController:
+    """Seed §4.2 lightweight controller (kind ``"lightweight"``), eq. (4.15) with its damping terms::
+
+        ẋ_f' = (ẋ − ẋ_f)/T_v                                   (filtered velocity)
+        F_h = A1·P1 − A2·P2,  F_lp' = ω_f·(F_h − F_lp),  F̃ = F_h − F_lp      (high-passed load force)
+        v   = ẋ_r + k_p·(x_r − x) + k_v·(ẋ_r − ẋ_f) − g(x)·F̃
+        g(x) = 2ζ_p/√(k_h(x)·m_eff),  k_h(x) = βe·(A1²/V1(x) + A2²/V2(x))
+
+    On a flow-fed cylinder (compensated meter-in) the hydraulic mode m_eff·ẍ = F_h, Ḟ_h = k_h·(v − ẋ) is
+    nearly undamped; feeding back −g·F_h adds ζ = g·√(k_h·m_eff)/2 = ζ_p (closed form, tested). The gain is
+    scheduled over the pose through the stroke position x (k_h(x) from the data-sheet volumes).
+    Q = v·A (A1 if ẋ_r ≥ 0 else A2), clipped to ±flow_limit [m³/s].
 
     Parameters
     ----------
@@ -134,14 +182,86 @@ class LightweightController(_FlowController):
     """
 
     kind = "lightweight"
+    mode = "flow"
+    parameter_names: tuple[str, ...] = ()
 
     def __init__(self, params: LightweightParams, names):
-        super().__init__(params, names, params.kp, params.kv)
+        self.names = require_names(names)
+        self.params = params
+        missing = [n for n in self.names if n not in params.cylinders]
+        if missing:
+            raise ConfigError(f"cylinders.{missing[0]}", "no model for this cylinder")
+        self._m = [params.cylinders[n] for n in self.names]
+        #: reads the chamber pressures only when the pressure feedback is on
+        self.reads_pressures = params.pressure_damping > 0.0
+        self.reset(None)
 
     @classmethod
     def from_mapping(cls, mapping, names):
         """Build from a config mapping (ConfigError naming the key if wrong)."""
         return cls(from_mapping(LightweightParams, mapping), names)
+
+    def reset(self, meas=None) -> None:
+        """Filters restart from ``meas`` (ẋ_f = ẋ, F_lp = F_h) or from zero without one."""
+        n = len(self.names)
+        self._vf = [0.0] * n
+        self._flp = [None] * n
+        if meas is not None:
+            try:
+                x, v = read_measurement(meas, n, pressures=False)
+                self._vf = list(v)
+            except ValueError:
+                pass
+
+    def pressure_gain(self, i: int, x: float) -> float:
+        """g(x) of cylinder i at stroke position x [m] [(m/s)/N]."""
+        p, m = self.params, self._m[i]
+        if p.pressure_damping <= 0.0 or m.effective_mass <= 0.0:
+            return 0.0
+        xc = min(max(x, 0.0), m.stroke)
+        V1 = m.dead_volume_head + m.head_area * xc
+        V2 = m.dead_volume_rod + m.rod_area * (m.stroke - xc)
+        kh = p.bulk_modulus * (m.head_area ** 2 / V1 + m.rod_area ** 2 / V2)
+        return 2.0 * p.pressure_damping / math.sqrt(kh * m.effective_mass)
+
+    def update(self, ref, meas, dt) -> ControllerOutput:
+        """Flow command per cylinder [m³/s].
+
+        Never raises for bad inputs: NaN/inf/missing/wrong-length data or dt ≤ 0 give 0, ``ok=False`` and a
+        ``status`` text; the filters are then left unchanged.
+        """
+        n = len(self.names)
+        p = self.params
+        try:
+            dt = check_dt(dt)
+            xr, vr, _ = read_reference(ref, n)
+            meas_v = read_measurement(meas, n, pressures=self.reads_pressures)
+        except ValueError as exc:
+            return neutral_output(n, self.mode, str(exc))
+        x, v = meas_v[0], meas_v[1]
+        av = dt / (p.velocity_filter + dt)          # backward-Euler first-order filter
+        af = p.pressure_filter * dt / (1.0 + p.pressure_filter * dt)
+        cmd, sat, e, ev = [0.0] * n, [False] * n, [0.0] * n, [0.0] * n
+        vf_new, flp_new = list(self._vf), list(self._flp)
+        for i, m in enumerate(self._m):
+            vf = self._vf[i] + av * (v[i] - self._vf[i])
+            vin = vr[i] + p.kp * (xr[i] - x[i]) + p.kv * (vr[i] - vf)
+            if self.reads_pressures:
+                fh = m.head_area * meas_v[2][i] - m.rod_area * meas_v[3][i]
+                flp = fh if self._flp[i] is None else self._flp[i] + af * (fh - self._flp[i])
+                vin -= self.pressure_gain(i, x[i]) * (fh - flp)
+                flp_new[i] = flp
+            vf_new[i] = vf
+            area = m.head_area if vr[i] >= 0.0 else m.rod_area
+            q, qm = vin * area, m.flow_limit
+            if q > qm or q < -qm:
+                q, sat[i] = (qm if q > 0 else -qm), True
+            cmd[i], e[i], ev[i] = q, x[i] - xr[i], v[i] - vr[i]
+        self._vf, self._flp = vf_new, flp_new
+        return ControllerOutput(command=np.array(cmd), mode=self.mode, saturated=np.array(sat),
+                                position_error=np.array(e), velocity_error=np.array(ev),
+                                parameter_names=(), parameter_estimates=np.zeros((n, 0)),
+                                load_force_estimate=np.full(n, np.nan), ok=True, status=STATUS_OK)
 
 
 class OpenLoopFeedforward(_FlowController):
