@@ -59,7 +59,7 @@ def table_lines(summary: dict) -> list[str]:
     lines += ["", "worst-cylinder tracking error x - x_p [mm] and pressure extremes / relief [-]",
               f"{'case':<17} {'n':>4} {'fail':>4} | {'RMS med':>8} {'RMS p95':>8} {'RMS max':>8} | "
               f"{'max med':>8} {'max p95':>8} {'max max':>8} | {'Pmin/rel':>8} {'Pmax/rel':>8}"]
-    for kind in CASE_KINDS:
+    for kind in summary["per_kind"]:
         d = summary["per_kind"].get(kind)
         if d is None:
             continue
@@ -70,6 +70,17 @@ def table_lines(summary: dict) -> list[str]:
         lines.append(f"{kind:<17} {d['n']:>4} {d['failed']:>4} | {1e3 * r['median']:8.3f} {1e3 * r['p95']:8.3f} "
                      f"{1e3 * r['max']:8.3f} | {1e3 * m['median']:8.3f} {1e3 * m['p95']:8.3f} {1e3 * m['max']:8.3f} | "
                      f"{d['pressure_min_rel']['min']:8.4f} {d['pressure_max_rel']['max']:8.4f}")
+    for plant, d in (summary.get("paired") or {}).items():
+        ctrls = list(d["controllers"])
+        lines += ["", f"paired comparison, {plant}: the same {d['n']} scenarios with every controller, "
+                      "worst-cylinder RMS(x - x_p) [mm]",
+                  f"{'controller':<12} {'median':>8} {'p95':>8} {'max':>8} {'mean':>8}"]
+        for c in ctrls:
+            v = d["controllers"][c]
+            lines.append(f"{c:<12} {1e3 * v['median']:8.3f} {1e3 * v['p95']:8.3f} {1e3 * v['max']:8.3f} "
+                         f"{1e3 * v['mean']:8.3f}")
+        lines.append("lower RMS in the same scenario: " + ", ".join(
+            f"{k.replace('<', ' < ')} in {100 * v:.0f} %" for k, v in d["lower_rms_share"].items()))
     return lines
 
 
@@ -81,7 +92,9 @@ def histograms(results: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    done = [r for r in results if "rms_error_max" in r]
+    from ehm.sim.sweep import flatten
+
+    done = [r for r in flatten(results) if "rms_error_max" in r]
     fig, axes = plt.subplots(2, 2, figsize=(12, 8))
     panels = ((axes[0, 0], "rms_error_max", "worst-cylinder RMS |x − x_p| [m]", True),
               (axes[0, 1], "max_error_max", "worst-cylinder max |x − x_p| [m]", True),
@@ -89,7 +102,7 @@ def histograms(results: list[dict], path: Path) -> None:
               (axes[1, 1], "pmax_rel", "max chamber pressure / relief [-]", False))
     for ax, key, label, log in panels:
         vals = {}
-        for kind in CASE_KINDS:
+        for kind in sorted({r["kind"] for r in done}, key=lambda k: (k not in CASE_KINDS, k)):
             rs = [r for r in done if r["kind"] == kind]
             if key == "pmin_rel":
                 v = [r["pressure_min"] / r["relief_pressure"] for r in rs]
@@ -130,9 +143,16 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="bags/sweep", help="output directory (default bags/sweep)")
     ap.add_argument("--ranges", help="YAML file with a 'sweep' section overriding SweepRanges")
     ap.add_argument("--print-ranges", action="store_true", help="print the ranges as YAML and exit")
+    ap.add_argument("--paired", action="store_true",
+                    help="run every scenario with each controller of its plant (ARC, DRC, PID on the rig; "
+                         "lightweight, PID, C3 on the arm) and report them side by side")
     a = ap.parse_args(argv)
     try:
         ranges = load(SweepRanges, a.ranges, section="sweep") if a.ranges else SweepRanges()
+        if a.paired:
+            import dataclasses as _dc
+
+            ranges = _dc.replace(ranges, paired=True)
         if a.print_ranges:
             import dataclasses
 

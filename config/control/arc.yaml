@@ -23,7 +23,7 @@ arc:
     natural_frequency: 120.0
     damping: 0.7
     enabled: true           # spool model ŝ in the regressor of θ7
-    lead: 0.0               # fraction of the lag's first-order inverse added to u (0: none)
+    lead: 1.0               # u + (2ζ/ω)·u̇: the lag's first-order inverse (cut the load-estimate error at 4 s periods 17 % -> 5-9 %)
   adapt: true               # "drc" forces false
   cylinders:
     cylinder:
@@ -43,4 +43,4 @@ arc:
       theta_min: [3.3333e-3, 0.0, 0.0, -40.0, 3.0e+8, 0.0, 1.5e+8]
       theta_max: [1.0e-2, 30.0, 5.0, 40.0, 1.5e+9, 4.5e-3, 2.25e+9]
       # normalised rates γ_i [-] (Γ_ii = γ_i·(θ_max,i − θ_min,i)²·1 s/m²)
-      adaptation_rate: [0.5, 0.5, 0.5, 0.3, 0.5, 0.5, 0.5]
+      adaptation_rate: [2.0, 2.0, 2.0, 0.3, 0.5, 0.5, 0.5]

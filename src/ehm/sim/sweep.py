@@ -62,6 +62,12 @@ GRAVITY = 9.81
 #: Case kinds: "<plant kind>/<controller kind>".
 CASE_KINDS = ("cylinder/arc", "cylinder/drc", "cylinder/pid", "arm/lightweight", "arm/open_loop")
 
+#: Controllers of each plant in a paired sweep (``SweepRanges.paired``): every scenario runs with each.
+PAIRED_CONTROLLERS = {"cylinder": ("arc", "drc", "pid"), "arm": ("lightweight", "pid", "open_loop")}
+
+#: Parameter file of the arm's flow-mode PID baseline.
+ARM_PID_FILE = "config/control/pid_arm.yaml"
+
 #: Base scenario file of each plant kind (its ``variants`` are dropped).
 BASE_SCENARIOS = {"cylinder": "config/scenarios/case1_constrained.yaml", "arm": "config/scenarios/arm_square.yaml"}
 
@@ -92,6 +98,8 @@ class SweepRanges:
     arm_payload: payload mass range [kg] (rounded to whole kg). workspace_x, workspace_z [m], workspace_pitch
     [rad]: box of the tool waypoints. leg_time: time per task leg [s]. arm_waypoints: (min, max) count.
     max_redraws: attempts at a reachable task path before giving up (ValueError).
+    paired: run every scenario with each controller of its plant (:data:`PAIRED_CONTROLLERS`) on the very same
+    draw (plant, mismatch of the plant model, setpoints, forces) instead of one random controller.
     """
 
     duration: tuple[float, float] = (2.0, 4.0)
@@ -118,6 +126,7 @@ class SweepRanges:
     leg_time: tuple[float, float] = (0.5, 1.5)
     arm_waypoints: tuple[int, int] = (2, 4)
     max_redraws: int = 200
+    paired: bool = False
 
     def validate(self) -> None:
         """Raise ValueError naming the field for an empty, reversed or out-of-range range."""
@@ -298,7 +307,7 @@ def _cylinder_controller_mismatch(rng: np.random.Generator, ctrl: str, rel: floa
     bv, bc, fdn, beta, ci = th[1] * m0, th[2] * m0, th[3] * m0, th[4], th[5] / th[4]
     m_ = _scale(rng, m0, rel)
     bv, bc, fdn, beta, ci = (_scale(rng, v, rel) for v in (bv, bc, fdn, beta, ci))
-    theta = [1.0 / m_, bv / m_, bc / m_, fdn / m_, beta, beta * ci]
+    theta = [1.0 / m_, bv / m_, bc / m_, fdn / m_, beta, beta * ci, beta]   # θ7 = βe·k_v, k_v = 1 of its own kq
     lo, hi = c["theta_min"], c["theta_max"]
     theta = [float(min(max(t, a), b)) for t, a, b in zip(theta, lo, hi)]   # inside Ω_θ (a projection)
     patch = {"theta_initial": theta}
@@ -335,6 +344,14 @@ def _arm_scenario(rng: np.random.Generator, ctrl: str, r: SweepRanges, duration:
     m["planner"]["pump_flow_max"] = None if rng.random() < r.no_pump_budget_probability else _u(rng, r.pump_flow)
     from ehm.sim.scenario import ControllerConfig
 
+    if ctrl == "pid":   # flow-mode PID of the arm: its feed-forwards are the areas, mismatched alike
+        params_file = ARM_PID_FILE
+        base = ControllerConfig(kind=ctrl, params_file=params_file).params()["cylinders"]
+        keys = {"head_area": "feedforward_extend", "rod_area": "feedforward_retract"}
+        m["controller"] = {"kind": ctrl, "params_file": params_file, "overrides": {"cylinders": {
+            name: {keys[k]: _scale(rng, base[name][keys[k]], r.mismatch) for k in ("head_area", "rod_area")}
+            for name in ("boom", "arm", "tilt")}}}
+        return m
     base = ControllerConfig(kind=ctrl).params()["cylinders"]
     m["controller"] = {"kind": ctrl, "overrides": {"cylinders": {
         name: {k: _scale(rng, base[name][k], r.mismatch) for k in ("head_area", "rod_area")}
@@ -391,7 +408,8 @@ def random_scenario(rng: np.random.Generator, index: int, ranges: Optional[Sweep
     ranges : SweepRanges, optional
         Ranges of the draws (default :class:`SweepRanges`).
     kind : str, optional
-        Force a case from :data:`CASE_KINDS` (default: drawn uniformly).
+        Force a case from :data:`CASE_KINDS` or a paired one ("arm/pid") (default: drawn uniformly from
+        :data:`CASE_KINDS`).
 
     Returns
     -------
@@ -408,8 +426,9 @@ def random_scenario(rng: np.random.Generator, index: int, ranges: Optional[Sweep
     r.validate()
     if kind is None:
         kind = str(CASE_KINDS[int(rng.integers(0, len(CASE_KINDS)))])
-    if kind not in CASE_KINDS:
-        raise ValueError(f"kind must be one of {CASE_KINDS}, got {kind!r}")
+    allowed = set(CASE_KINDS) | {f"{p}/{c}" for p, cs in PAIRED_CONTROLLERS.items() for c in cs}
+    if kind not in allowed:
+        raise ValueError(f"kind must be one of {sorted(allowed)}, got {kind!r}")
     plant_kind, ctrl = kind.split("/")
     duration = _u(rng, r.duration)
     m = (_cylinder_scenario if plant_kind == "cylinder" else _arm_scenario)(rng, ctrl, r, duration)
@@ -541,6 +560,8 @@ def run_one(seed: int, index: int, ranges: Optional[SweepRanges] = None) -> dict
     """
     from ehm.sim.loop import run_scenario
 
+    if ranges is not None and ranges.paired:
+        return run_paired(seed, index, ranges)
     mapping = random_scenario(scenario_rng(seed, index), index, ranges)
     res: dict[str, Any] = {"seed": int(seed), "index": int(index), "kind": mapping["sweep"]["kind"],
                            "duration": float(mapping["duration"])}
@@ -635,7 +656,11 @@ def summarise(results: Sequence[Mapping[str, Any]]) -> dict:
     out = {"n": len(results), "failed": int(sum(1 for r in results if not r["ok"])),
            "failures": failure_counts(results), "failed_indices": [r["index"] for r in results if not r["ok"]],
            "per_kind": {}}
-    for kind in CASE_KINDS:
+    paired = paired_summary(results)
+    if paired:
+        out["paired"] = paired
+    results = flatten(results)
+    for kind in list(CASE_KINDS) + sorted({r["kind"] for r in results} - set(CASE_KINDS)):
         rk = [r for r in results if r["kind"] == kind]
         rs = [r for r in rk if "rms_error_max" in r]
         if not rk:
@@ -652,4 +677,90 @@ def summarise(results: Sequence[Mapping[str, Any]]) -> dict:
             d[key] = {"min": float(np.min(v)), "median": float(np.median(v)), "p95": float(np.percentile(v, 95)),
                       "max": float(np.max(v))}
         out["per_kind"][kind] = d
+    return out
+
+
+# ---------------------------------------------------------------------------------------- paired sweep
+
+def paired_scenarios(seed: int, index: int, ranges: Optional[SweepRanges] = None) -> dict[str, dict]:
+    """{controller kind: scenario mapping} of paired scenario ``index``: the plant kind is drawn from its own
+    stream, then each controller of :data:`PAIRED_CONTROLLERS` gets :func:`random_scenario` from a *fresh*
+    copy of the scenario's stream, so every draw up to the controller's own nominal model is identical
+    (ARC and DRC even share that model: the same draws)."""
+    plant = ("cylinder", "arm")[int(np.random.default_rng(np.random.SeedSequence([int(seed), int(index), 1]))
+                                   .integers(0, 2))]
+    return {c: random_scenario(scenario_rng(seed, index), index, ranges, kind=f"{plant}/{c}")
+            for c in PAIRED_CONTROLLERS[plant]}
+
+
+def run_paired(seed: int, index: int, ranges: Optional[SweepRanges] = None) -> dict:
+    """Run paired scenario ``index`` with every controller of its plant.
+
+    Returns one result like :func:`run_one`'s with ``kind`` = "<plant>/paired", the property counters summed
+    over the controllers, ``ok`` if all are, and ``paired_results``: the per-controller results (each with
+    its own ``kind`` "<plant>/<controller>")."""
+    from ehm.sim.loop import run_scenario
+
+    t0 = time.perf_counter()
+    maps = paired_scenarios(seed, index, ranges)
+    subs = []
+    for ctrl, mapping in maps.items():
+        res: dict[str, Any] = {"seed": int(seed), "index": int(index), "kind": mapping["sweep"]["kind"],
+                               "duration": float(mapping["duration"])}
+        t1 = time.perf_counter()
+        try:
+            sc = scenario_of(mapping)
+            with np.errstate(all="ignore"):
+                rd = run_scenario(sc)
+            res.update(check_run(rd, sc))
+        except Exception as exc:  # noqa: BLE001 - reported as a property failure
+            res.update({k: 0 for k in PROPERTY_KEYS})
+            res.update({"error": 1, "ok": False, "exception": f"{type(exc).__name__}: {exc}",
+                        "traceback": traceback.format_exc()})
+        res["wall_time"] = time.perf_counter() - t1
+        if not res["ok"]:
+            res["mapping"] = mapping
+        subs.append(res)
+    plant = subs[0]["kind"].split("/")[0]
+    out: dict[str, Any] = {"seed": int(seed), "index": int(index), "kind": f"{plant}/paired",
+                           "duration": float(sum(r["duration"] for r in subs)), "paired_results": subs}
+    for k in PROPERTY_KEYS:
+        out[k] = int(sum(r.get(k, 0) for r in subs))
+    out["ok"] = all(r["ok"] for r in subs)
+    out["wall_time"] = time.perf_counter() - t0
+    return out
+
+
+def flatten(results: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """Results with every paired result replaced by its per-controller results."""
+    out = []
+    for r in results:
+        out.extend(r["paired_results"] if "paired_results" in r else [r])
+    return out
+
+
+def paired_summary(results: Sequence[Mapping[str, Any]]) -> dict:
+    """Side-by-side comparison of a paired sweep, per plant: for each controller the count, median, p95 and
+    max of the worst-cylinder RMS |x − x_p| [m] over the scenarios where every controller completed, and
+    per pair of controllers the share of those scenarios where the first has the lower RMS."""
+    out = {}
+    for plant, ctrls in PAIRED_CONTROLLERS.items():
+        rows = []
+        for r in results:
+            if r.get("kind") != f"{plant}/paired":
+                continue
+            by = {s["kind"].split("/")[1]: s for s in r["paired_results"]}
+            if all(c in by and "rms_error_max" in by[c] for c in ctrls):
+                rows.append([by[c]["rms_error_max"] for c in ctrls])
+        if not rows:
+            continue
+        a = np.asarray(rows, dtype=float)
+        d = {"n": len(rows), "controllers": {}}
+        for j, c in enumerate(ctrls):
+            v = a[:, j]
+            d["controllers"][c] = {"median": float(np.median(v)), "p95": float(np.percentile(v, 95)),
+                                   "max": float(np.max(v)), "mean": float(np.mean(v))}
+        d["lower_rms_share"] = {f"{ci}<{cj}": float(np.mean(a[:, i] < a[:, j]))
+                                for i, ci in enumerate(ctrls) for j, cj in enumerate(ctrls) if i < j}
+        out[plant] = d
     return out
