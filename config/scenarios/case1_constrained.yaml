@@ -28,10 +28,3 @@ planner:
   a_max: [1.0]
 controller:
   kind: arc
-# C1 against the rig as built (the paper case); the exact-model reference (plant = the controller's data sheet)
-# and the PID baseline (config/control/pid.yaml) on both.
-variants:
-  C1: {controller: {kind: arc}}
-  PID: {controller: {kind: pid}}
-  C1_exact: {controller: {kind: arc}, plant: {machine: config/machine/single_cylinder.yaml}}
-  PID_exact: {controller: {kind: pid}, plant: {machine: config/machine/single_cylinder.yaml}}

@@ -39,8 +39,3 @@ controller:
 variants:
   C1: {controller: {kind: arc}}
   C2: {controller: {kind: drc}}
-  PID: {controller: {kind: pid}}
-  # exact-model reference: the plant is the controller's data sheet
-  C1_exact: {controller: {kind: arc}, plant: {machine: config/machine/single_cylinder.yaml}}
-  C2_exact: {controller: {kind: drc}, plant: {machine: config/machine/single_cylinder.yaml}}
-  PID_exact: {controller: {kind: pid}, plant: {machine: config/machine/single_cylinder.yaml}}

@@ -170,23 +170,30 @@ def _relative_ylim(ax, rel: float = 0.05):
 def fig_parameters(runs: Sequence[tuple[str, RunData]], stem: Path,
                    truth: Optional[tuple[np.ndarray, np.ndarray]] = None, t_step: Optional[float] = None,
                    formats=DEFAULT_FORMATS, title: str = "") -> list[Path]:
-    """θ̂ of every run (cylinder 0) in six panels, with the true θ(t) ``(t, θ (N×6))`` where known."""
-    fig, axes = plt.subplots(3, 2, figsize=(10, 8.5), sharex=True)
+    """θ̂ of every run (cylinder 0), one panel per parameter (θ1..θ7 of ehm.control.arc), with the true θ(t)
+    ``(t, θ (N×6 or N×7))`` where known."""
+    n_par = max([rd.parameter_estimates.shape[2] for _, rd in runs
+                 if rd.parameter_names and rd.parameter_estimates.size] or [6])
+    n_par = min(max(n_par, 6), len(THETA_SYMBOLS))
+    fig, axes = plt.subplots((n_par + 1) // 2, 2, figsize=(10, 2.9 * ((n_par + 1) // 2)), sharex=True)
     axes = axes.ravel()
+    for ax in axes[n_par:]:
+        ax.set_visible(False)
     for i, (label, rd) in list(enumerate(runs))[::-1]:
         if not rd.parameter_names or rd.parameter_estimates.size == 0:
             continue
         st = _style(i, len(runs))
         what = "" if rd.controller != "drc" else ": nominal (no adaptation)"
-        for j in range(min(6, rd.parameter_estimates.shape[2])):
+        for j in range(min(n_par, rd.parameter_estimates.shape[2])):
             axes[j].plot(rd.t_ctrl, rd.parameter_estimates[:, 0, j], label=f"$\\hat\\theta$ {_label(label, rd)}{what}",
                          **st)
-    for j in range(6):
-        if truth is not None:
+    for j in range(n_par):
+        if truth is not None and j < truth[1].shape[1]:
             axes[j].plot(truth[0], truth[1][:, j], color="k", lw=1.0, ls="-.", label="true", zorder=5)
         _finish(axes[j], f"$\\theta_{j + 1}$ = {THETA_SYMBOLS[j]} [{THETA_UNITS[j]}]", legend=(j == 0))
         axes[j].ticklabel_format(axis="y", style="sci", scilimits=(-3, 4), useOffset=False)
         _relative_ylim(axes[j])
+    axes = axes[:n_par]
     _mark_step(axes, t_step)
     axes[-1].set_xlabel("time [s]")
     axes[-2].set_xlabel("time [s]")

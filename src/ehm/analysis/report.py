@@ -155,29 +155,35 @@ def targets(case: str, runs: Sequence[Run]) -> list[dict]:
             add(f"{r.label}: RMS(x - x_p)", c["rms_x_minus_xp"] * MM, 0.2, c["rms_x_minus_xp"] <= 2e-4, "mm")
             add(f"{r.label}: planner bound violations", m["bound_violations"], 0, m["bound_violations"] == 0)
     elif case == "disturbance":
-        by = {r.rd.controller: r for r in runs}
-        st = force_step(runs[0].scenario)
-        t_need = st[0] + STEP_WINDOW
-        long_enough = all(r.rd.t[-1] > t_need for r in runs)
-        why = f"the run ends before t_step + {STEP_WINDOW:g} s = {t_need:g} s"
-        if "arc" in by:
-            r = by["arc"]
-            d = r.metrics.get("disturbance", {})
-            add(f"{r.label}: recovery to 10 % of peak", d.get("recovery_time_10pct"), 0.5,
-                d.get("recovery_time_10pct", math.inf) <= 0.5, "s", applies=long_enough, why=why)
-            has = "load_estimate_error_at_3s_pct" in d
-            add(f"{r.label}: load-estimate change at 3 s vs step", d.get("load_estimate_error_at_3s_pct"), 5.0,
-                d.get("load_estimate_error_at_3s_pct", math.inf) <= 5.0, "%",
-                applies=long_enough and r.rd.t[-1] >= 3.0 and has,
-                why=why if not (long_enough and r.rd.t[-1] >= 3.0) else "the run recorded no load estimate")
-        if "arc" in by and "drc" in by:
-            r1 = by["arc"].metrics.get("disturbance", {}).get("residual_rms", math.nan)
-            r2 = by["drc"].metrics.get("disturbance", {}).get("residual_rms", math.nan)
-            ratio = r2 / r1 if r1 > 0 else math.inf
-            add("C2 residual RMS / C1 residual RMS", ratio, 5.0, ratio >= 5.0, applies=long_enough, why=why)
-        else:
-            add("C2 residual RMS / C1 residual RMS", None, 5.0, False, applies=False,
-                why="needs both an ARC (C1) and a DRC (C2) run of the case")
+        # runs against different plants (the rig as built, the exact-model reference) are judged apart
+        groups: dict[str, list] = {}
+        for r in runs:
+            groups.setdefault(str((r.scenario.get("plant") or {}).get("machine", "")), []).append(r)
+        for machine, grp in groups.items():
+            tag = "" if len(groups) == 1 else f" [{Path(machine).stem}]"
+            by = {r.rd.controller: r for r in grp}
+            st = force_step(grp[0].scenario)
+            t_need = st[0] + STEP_WINDOW
+            long_enough = all(r.rd.t[-1] > t_need for r in grp)
+            why = f"the run ends before t_step + {STEP_WINDOW:g} s = {t_need:g} s"
+            if "arc" in by:
+                r = by["arc"]
+                d = r.metrics.get("disturbance", {})
+                add(f"{r.label}: recovery to 10 % of peak", d.get("recovery_time_10pct"), 0.5,
+                    d.get("recovery_time_10pct", math.inf) <= 0.5, "s", applies=long_enough, why=why)
+                has = "load_estimate_error_at_3s_pct" in d
+                add(f"{r.label}: load-estimate change at 3 s vs step", d.get("load_estimate_error_at_3s_pct"), 5.0,
+                    d.get("load_estimate_error_at_3s_pct", math.inf) <= 5.0, "%",
+                    applies=long_enough and r.rd.t[-1] >= 3.0 and has,
+                    why=why if not (long_enough and r.rd.t[-1] >= 3.0) else "the run recorded no load estimate")
+            if "arc" in by and "drc" in by:
+                r1 = by["arc"].metrics.get("disturbance", {}).get("residual_rms", math.nan)
+                r2 = by["drc"].metrics.get("disturbance", {}).get("residual_rms", math.nan)
+                ratio = r2 / r1 if r1 > 0 else math.inf
+                add(f"C2 residual RMS / C1 residual RMS{tag}", ratio, 5.0, ratio >= 5.0, applies=long_enough, why=why)
+            else:
+                add(f"C2 residual RMS / C1 residual RMS{tag}", None, 5.0, False, applies=False,
+                    why="needs both an ARC (C1) and a DRC (C2) run of the case")
     elif case == "arm":
         by = {r.rd.controller: r for r in runs}
         if "lightweight" in by:
