@@ -8,7 +8,7 @@ arc:
   k1: 80.0                  # 1/s, position-error filter z2 = ż1 + k1·z1
   k2: 10.0                  # 1/s, step-1 linear robust gain (F_hds1 = −k2·z2/θ1,min -> ≥ k2·m_max/m)
   k3: 30.0                  # 1/s, step-2 linear robust gain (u_cs2 = −k3·z3/(θ7,min·f_u))
-  coulomb_velocity: 0.02    # m/s, S_f(v) = tanh(v/0.02): kept moderate (∂S_f/∂v enters Ḟ_hdc)
+  coulomb_velocity: 0.005   # m/s, S_f(v) = tanh(v/0.005): the data sheet's friction smoothing (single_cylinder.yaml)
   min_pressure_drop: 1.0e+5 # Pa, floor of ΔP under the valve square roots
   command_limit: 1.0        # normalised spool command limit
   use_measured_supply: true # take Ps/Pr from the measurement when present

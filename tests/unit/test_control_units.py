@@ -70,6 +70,7 @@ def meas(x, v, p1=None, p2=None):
 def test_lightweight_formula_area_by_direction_and_clamp(rows):
     c = make_controller("lightweight", LW, ARM)
     xr, vr, ar, x, v = map(list, zip(*rows))
+    c.reset(meas(x, v))      # filters start at the measurement: ẋ_f = ẋ, the high-passed force 0
     out = c.update(Reference(xr, vr, ar), meas(x, v), 1e-3)
     assert out.ok and out.mode == "flow" and c.kind == "lightweight"
     for i, name in enumerate(ARM):
@@ -212,8 +213,8 @@ def test_bad_inputs_give_neutral_flagged_output(kind, section):
 
 # ------------------------------------------------------------------ which laws read the pressures
 # (a controller node subscribes to /ehm/hydraulics only if its controller's law reads them)
-@pytest.mark.parametrize("kind,section,names", [("lightweight", LW, ARM), ("open_loop", OL, ARM),
-                                                ("pid", PID, ["cylinder"])])
+@pytest.mark.parametrize("kind,section,names", [("lightweight", dict(LW, pressure_damping=0.0), ARM),
+                                                ("open_loop", OL, ARM), ("pid", PID, ["cylinder"])])
 @settings(deadline=None, max_examples=40)
 @given(data=st.data())
 def test_laws_without_pressures_ignore_them(kind, section, names, data):
@@ -249,3 +250,53 @@ def test_arc_reads_the_pressures(kind):
     assert cmd(5e6, 1e6).command[0] != cmd(8e6, 1e6).command[0]
     out = cmd(math.nan, 1e6)
     assert not out.ok and out.command.tolist() == [0.0]
+
+
+# ------------------------------------------------------------------ lightweight damping terms
+def test_lightweight_reads_pressures_only_with_pressure_feedback():
+    assert make_controller("lightweight", LW, ARM).reads_pressures is (LW["pressure_damping"] > 0)
+    assert make_controller("lightweight", dict(LW, pressure_damping=0.0), ARM).reads_pressures is False
+
+
+@settings(deadline=None, max_examples=50)
+@given(st.sampled_from(ARM), st.floats(0.0, 1.0), st.floats(0.05, 0.8))
+def test_pressure_gain_gives_the_damping_ratio_at_every_stroke_position(name, frac, zeta):
+    """g(x)·√(k_h(x)·m_eff)/2 = ζ_p: the closed-form damping of m·ẍ = F_h, Ḟ_h = k_h·(v − ẋ), v = −g·F_h."""
+    c = make_controller("lightweight", dict(LW, pressure_damping=zeta), [name])
+    cyl = LW["cylinders"][name]
+    x = frac * cyl["stroke"]
+    V1 = cyl["dead_volume_head"] + cyl["head_area"] * x
+    V2 = cyl["dead_volume_rod"] + cyl["rod_area"] * (cyl["stroke"] - x)
+    kh = LW["bulk_modulus"] * (cyl["head_area"] ** 2 / V1 + cyl["rod_area"] ** 2 / V2)
+    assert c.pressure_gain(0, x) * math.sqrt(kh * cyl["effective_mass"]) / 2 == pytest.approx(zeta, rel=1e-12)
+
+
+@pytest.mark.parametrize("zeta", [0.15, 0.3])
+def test_pressure_feedback_damps_a_flow_fed_mass_as_designed(zeta):
+    """A flow-fed mass (ideal compensated valve, no friction) rings after a kick; with the feedback its
+    logarithmic decrement matches ζ_p (within 15 %: the high-pass and the filters shift it a little)."""
+    name, dt = "boom", 1e-4
+    cyl = LW["cylinders"][name]
+    sec = dict(LW, kp=0.0, kv=0.0, pressure_damping=zeta, pressure_filter=0.5)
+    c = make_controller("lightweight", sec, [name])
+    A1, A2, m = cyl["head_area"], cyl["rod_area"], cyl["effective_mass"]
+    x, v, F = 0.2, 0.0, 0.0
+    V1 = cyl["dead_volume_head"] + A1 * x
+    V2 = cyl["dead_volume_rod"] + A2 * (cyl["stroke"] - x)
+    kh = LW["bulk_modulus"] * (A1 ** 2 / V1 + A2 ** 2 / V2)
+    c.reset(meas([x], [v], [0.0], [0.0]))
+    v = 0.01                                   # the kick
+    xs = []
+    for _ in range(int(0.6 / dt)):
+        out = c.update(Reference([x], [0.0], [0.0]), meas([x], [v], [max(F, 0.0) / A1], [max(-F, 0.0) / A2]), dt)
+        q = out.command[0]
+        vq = q / A1                            # the reference is at rest: the law uses A1
+        F += dt * kh * (vq - v)
+        v += dt * F / m
+        x += dt * v
+        xs.append(v)
+    vs = np.array(xs)
+    peaks = [abs(vs[i]) for i in range(1, vs.size - 1) if abs(vs[i]) >= abs(vs[i - 1]) and abs(vs[i]) > abs(vs[i + 1])]
+    delta = math.log(peaks[0] / peaks[2])      # one full period apart (|v| peaks every half period)
+    zeta_meas = delta / math.sqrt(4 * math.pi ** 2 + delta ** 2)
+    assert zeta_meas == pytest.approx(zeta, rel=0.15)
