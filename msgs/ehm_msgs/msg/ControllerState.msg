@@ -11,3 +11,4 @@ bool[] saturated
 string[] parameter_names
 float64[] parameter_estimates   # cylinder-major, len(name) * len(parameter_names)
 float64[] load_force_estimate   # [N]
+float64[] parameter_true        # the plant's true θ(t), same layout as parameter_estimates; analysis only (the law never reads it), empty where unknown

@@ -333,8 +333,9 @@ def valve_msg(ns: int, names: Sequence[str], command, mode: str):
     return ValveCommand(header=header(ns), name=list(names), command=[float(c) for c in command], mode=mode)
 
 
-def controller_state_msg(ns: int, kind: str, names: Sequence[str], ref, out: ControlOutput):
+def controller_state_msg(ns: int, kind: str, names: Sequence[str], ref, out: ControlOutput, parameter_true=None):
     est = np.asarray(out.parameter_estimates, dtype=float).reshape(-1)
+    true = [] if parameter_true is None else np.asarray(parameter_true, dtype=float).reshape(-1).tolist()
     load = np.asarray(out.load_force_estimate, dtype=float).reshape(-1)
     return ControllerState(
         header=header(ns), controller=kind, name=list(names),
@@ -345,7 +346,7 @@ def controller_state_msg(ns: int, kind: str, names: Sequence[str], ref, out: Con
         command=np.asarray(out.command, dtype=float).tolist(),
         saturated=[bool(s) for s in np.asarray(out.saturated).reshape(-1)],
         parameter_names=list(out.parameter_names), parameter_estimates=est.tolist(),
-        load_force_estimate=load.tolist())
+        load_force_estimate=load.tolist(), parameter_true=true)
 
 
 def pose_msg(ns: int, x: float, z: float, pitch: float):

@@ -41,6 +41,9 @@ class ControllerNode(Node):
             self.layer = ControlLayer(build.build_controller(sc), self.names)
         self.mode = self.layer.controller.mode
         self.reads_hydraulics = build.controller_reads_pressures(self.layer.controller)
+        from ehm.sim.truth import TrueParameters
+
+        self.truth = TrueParameters(sc)   # for /ehm/controller_state only; the law never reads it
         self.dt = self.setup.period_ns / 1e9
         tank = build.plant_mapping(sc.plant).get("valve", {}).get("tank_pressure", 0.0) \
             if sc.plant.kind == "cylinder" else 0.0
@@ -161,7 +164,7 @@ class ControllerNode(Node):
             return
         ref, out = self.layer.tick(t, meas, self.dt)
         self.pub_cmd.publish(valve_msg(ns, self.names, out.command, out.mode))
-        self.pub_state.publish(controller_state_msg(ns, self.kind, self.names, ref, out))
+        self.pub_state.publish(controller_state_msg(ns, self.kind, self.names, ref, out, self.truth.at(t)))
 
     def _publish_neutral(self, ns: int):
         """Neutral valve command, and a ControllerState saying so (reference/errors NaN: none in force)."""
