@@ -20,9 +20,9 @@ command:
     max_speed_z: 0.15          # m/s
     max_pitch_rate: 0.3        # rad/s
     timeout: 0.5               # s without /ehm/cmd_vel -> hold the pose
-    # box kept inside the envelope where the lightweight controller (kp = 2) was seen stable; far out and
-    # high (x 2.4, z 1.4) the arm limit-cycles (config/control/lightweight.yaml)
-    workspace: {x_min: 0.8, x_max: 2.3, z_min: 0.0, z_max: 1.2, pitch_min: 0.0, pitch_max: 3.0}
+    # no workspace box: the teleop workspace is the reachable workspace (the IK clips to it). The
+    # lightweight controller with pressure feedback holds without a limit cycle at every pose of
+    # scripts/stability_map.py's grid over the strokes (README)
 planner:
   v_min: [-0.08, -0.12, -0.10]
   v_max: [0.08, 0.12, 0.10]

@@ -21,8 +21,10 @@ from ehm.signals import Reference
 DT = 1.0e-3
 PLANT = load(CylinderPlantParams, CONFIG_DIR / "machine" / "single_cylinder.yaml", section="plant")
 ARC_SECTION = load_yaml(CONFIG_DIR / "control" / "arc.yaml")["arc"]
-BOUNDS = dict(mass_min=50.0, mass_max=400.0, viscous_max=4000.0, coulomb_max=600.0, load_abs_max=5000.0,
-              bulk_modulus_min=2.0e8, bulk_modulus_max=2.0e9, leakage_max=5.0e-12)
+#: Ω_θ of config/control/arc.yaml in physical terms (the θ bounds there follow from these)
+BOUNDS = dict(mass_min=100.0, mass_max=300.0, viscous_max=3000.0, coulomb_max=500.0, load_abs_max=4000.0,
+              bulk_modulus_min=3.0e8, bulk_modulus_max=1.5e9, leakage_max=3.0e-12, valve_gain_min=0.5,
+              valve_gain_max=1.5)
 
 
 def poly7(s: float):

@@ -4,7 +4,9 @@ the open-loop feed-forward baseline C3.
 With an upstream pressure compensator the valve command *is* a flow (m³/s), independent of load, so
 the motion loop only needs a velocity law and an area:
 
-    lightweight (seed 4.15–4.16):  v = ẋ_r + k_p·(x_r − x) + k_v·(ẋ_r − ẋ),   Q = v·A
+    lightweight (seed 4.15–4.16):  v = ẋ_r + k_p·(x_r − x) + k_v·(ẋ_r − ẋ_f) − g(x)·F̃_h,   Q = v·A
+                                   (ẋ_f filtered velocity, F̃_h high-passed hydraulic force: damping of
+                                   the arm's lightly damped hydraulic modes, see LightweightController)
     open loop C3:                  Q = ẋ_r·A
 
 A = head area A1 when ẋ_r ≥ 0 (extending, flow into the head side) and rod area A2 otherwise (the

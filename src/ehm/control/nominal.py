@@ -35,7 +35,8 @@ def arc_cylinder_mapping(*, head_area: float, rod_area: float, stroke: float, de
     bounds : mapping
         ``mass_min``, ``mass_max`` [kg], ``viscous_max`` [N·s/m], ``coulomb_max`` [N],
         ``load_abs_max`` [N], ``bulk_modulus_min``, ``bulk_modulus_max`` [Pa], ``leakage_max``
-        [m³/(s·Pa)] — the projection set Ω_θ (the θ bounds follow from them).
+        [m³/(s·Pa)], optionally ``valve_gain_min`` / ``valve_gain_max`` [-] (k_v relative to the model's own
+        kq; default 0.5 / 1.5) — the projection set Ω_θ (the θ bounds follow from them).
     adaptation_rate : sequence of 6 float
         Diagonal of Γ.
     scale : float
@@ -49,13 +50,15 @@ def arc_cylinder_mapping(*, head_area: float, rod_area: float, stroke: float, de
     """
     s = float(scale)
     m = mass * s
+    kv_lo, kv_hi = float(bounds.get("valve_gain_min", 0.5)), float(bounds.get("valve_gain_max", 1.5))
     tmin = (1.0 / bounds["mass_max"], 0.0, 0.0, -bounds["load_abs_max"] / bounds["mass_min"],
-            bounds["bulk_modulus_min"], 0.0)
+            bounds["bulk_modulus_min"], 0.0, bounds["bulk_modulus_min"] * kv_lo)
     tmax = (1.0 / bounds["mass_min"], bounds["viscous_max"] / bounds["mass_min"],
             bounds["coulomb_max"] / bounds["mass_min"], bounds["load_abs_max"] / bounds["mass_min"],
-            bounds["bulk_modulus_max"], bounds["bulk_modulus_max"] * bounds["leakage_max"])
+            bounds["bulk_modulus_max"], bounds["bulk_modulus_max"] * bounds["leakage_max"],
+            bounds["bulk_modulus_max"] * kv_hi)
     t0 = (1.0 / m, viscous_friction * s / m, coulomb_friction * s / m, load_force / m,
-          bulk_modulus * s, bulk_modulus * s * leakage * s)
+          bulk_modulus * s, bulk_modulus * s * leakage * s, bulk_modulus * s)   # θ7 = βe·k_v, k_v = 1
     t0 = tuple(min(max(v, lo), hi) for v, lo, hi in zip(t0, tmin, tmax))
     return {"head_area": head_area * s, "rod_area": rod_area * s,
             "head_volume_at_zero": dead_volume_head * s,
