@@ -22,7 +22,10 @@ def test_arc_exact_model_converges_asymptotically_at_rest():
     e, t = np.abs(r["e"]), r["t"]
     assert rms(r["e"]) < 0.2e-3                      # during the move, 0.2 m/s peak
     windows = [e[(t >= 2.2 + 0.4 * i) & (t < 2.6 + 0.4 * i)].max() for i in range(5)]
-    assert all(b < a for a, b in zip(windows, windows[1:])), windows
+    # shrinks window after window down to a floor of a few nm (the law's central-difference derivatives
+    # of F_hd carry O(1e-9) relative round-off): below 10 nm the error may stay level
+    floor = 1e-8
+    assert all(b < a or max(a, b) < floor for a, b in zip(windows, windows[1:])), windows
     assert windows[-1] < 0.1 * windows[0]
     assert not r["saturated"].any()
 

@@ -267,3 +267,37 @@ def test_sweep_1000_scenarios_hold_every_property():
     counts = failure_counts(results)
     failing = [(r["index"], r["kind"]) for r in results if not r["ok"]]
     assert all(v == 0 for v in counts.values()), f"failures {counts} in (index, kind) {failing[:20]} (seed 0)"
+
+
+# ------------------------------------------------------------------ paired comparison (issue 21, item 5)
+def test_paired_scenarios_differ_only_in_the_controller():
+    from ehm.sim.sweep import PAIRED_CONTROLLERS, paired_scenarios
+
+    r = SweepRanges(paired=True)
+    for index in range(6):
+        maps = paired_scenarios(3, index, r)
+        plant = next(iter(maps.values()))["sweep"]["kind"].split("/")[0]
+        assert tuple(maps) == PAIRED_CONTROLLERS[plant]
+        strip = [{k: v for k, v in m.items() if k not in ("controller", "sweep")} for m in maps.values()]
+        assert all(s == strip[0] for s in strip[1:])
+        kinds = [m["controller"]["kind"] for m in maps.values()]
+        assert kinds == list(PAIRED_CONTROLLERS[plant])
+        if plant == "cylinder":   # ARC and DRC share their nominal (mismatched) model
+            assert maps["arc"]["controller"]["overrides"] == maps["drc"]["controller"]["overrides"]
+
+
+def test_paired_run_reports_every_controller_side_by_side():
+    from ehm.sim.sweep import run_one
+
+    r = SweepRanges(paired=True, duration=(0.6, 0.8))
+    results = [run_one(5, i, r) for i in range(2)]
+    for res in results:
+        assert res["kind"].endswith("/paired") and res["ok"], res
+        assert len(res["paired_results"]) == 3
+        assert all("rms_error_max" in s for s in res["paired_results"])
+    s = summarise(results)
+    assert s["n"] == 2 and s["failed"] == 0
+    for plant, d in s["paired"].items():
+        assert d["n"] >= 1 and len(d["controllers"]) == 3
+        for share in d["lower_rms_share"].values():
+            assert 0.0 <= share <= 1.0

@@ -258,8 +258,13 @@ def _planner_bounds(rng: np.random.Generator, n: int, v: Sequence[float], a: Seq
 
 # ---------------------------------------------------------------------------------------- the rig (1-D)
 
+#: The rig of the sweep: its data sheet, varied by ±plant_variation (the paper cases run the rig as built).
+SWEEP_RIG = "config/machine/single_cylinder.yaml"
+
+
 def _cylinder_scenario(rng: np.random.Generator, ctrl: str, r: SweepRanges, duration: float) -> dict:
     m = _fresh("cylinder")
+    m["plant"]["machine"] = SWEEP_RIG
     plant = _yaml(m["plant"]["machine"])["plant"]
     stroke = float(plant["geometry"]["stroke"])
     lo, hi = r.stroke_margin, stroke - r.stroke_margin
