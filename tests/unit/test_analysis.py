@@ -51,8 +51,12 @@ def test_true_theta_follows_plant_overrides_and_is_none_for_the_arm():
     assert rec["resolved"]["plant"]["mass"] == 200.0
     th = true_theta_of_record(rec, np.array([0.0, 3.0]))
     assert th[0, 0] == pytest.approx(1 / 200.0) and th[0, 4] == 6.0e8
-    f0 = load_yaml(ROOT / "config/machine/single_cylinder.yaml")["plant"]["constant_load"]
+    built = load_yaml(ROOT / mapping["plant"]["machine"])["plant"]     # the rig as built
+    f0 = built["constant_load"]
     assert th[1, 3] == pytest.approx((f0 + 1000.0) / 200.0)
+    # θ7 = βe·k_v with k_v = the plant's kq1 over the controller's data-sheet kq1
+    kq = rec["resolved"]["controller"]["cylinders"]["cylinder"]["flow_gain_head"]
+    assert th.shape[1] == 7 and th[0, 6] == pytest.approx(6.0e8 * built["valve"]["kq1"] / kq)
     assert true_theta_of_record(run_record("C1", _runs("arm_square")["C1"]), np.zeros(2)) is None
     assert true_theta_of_record(None, np.zeros(2)) is None
 
