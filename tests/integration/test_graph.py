@@ -151,7 +151,8 @@ def test_start_conditions_are_exactly_the_graphs_subscriptions(tmp_path, name, v
     """The actuation node starts the lockstep when the subscriber counts of its wait_for list are reached:
     each count must be what the graph's nodes really subscribe (fewer would start the run before a node
     listens; more would never start it), for the rig (ARC reads /ehm/hydraulics) and the arm (the
-    lightweight and open-loop laws do not; the command node reads the state batches)."""
+    lightweight law reads it for its pressure feedback, the open-loop law does not; the command node reads
+    the state batches)."""
     import time
 
     import rclpy
@@ -171,7 +172,8 @@ def test_start_conditions_are_exactly_the_graphs_subscriptions(tmp_path, name, v
         time.sleep(0.3)     # late discoveries would show up as extra subscribers
         assert {t: act.count_subscribers(t) for t in want} == want
         if name == "arm_square":
-            assert want["/ehm/hydraulics"] == 1 and want["/ehm/cylinder_states/batch"] == 1
+            assert want["/ehm/hydraulics"] == (2 if variant == "C1" else 1)
+            assert want["/ehm/cylinder_states/batch"] == 1
         else:
             assert want["/ehm/hydraulics"] == 2 and want["/ehm/cylinder_states/batch"] == 0
         for n in nodes.values():

@@ -165,15 +165,18 @@ def _arm_mapping(variant: str, duration: float = 0.5):
     return expand_variants(data)[variant]
 
 
-@pytest.mark.parametrize("variant", ["C1", "C3"])
+@pytest.mark.parametrize("variant", ["C1_no_pressure_feedback", "C3"])
 def test_flow_controller_node_needs_no_hydraulics(variant):
-    """A law that reads no pressures (lightweight, open loop): the node does not subscribe to
+    """A law that reads no pressures (lightweight without pressure feedback, open loop): the node does not subscribe to
     /ehm/hydraulics, acts on state + plan alone, and commands exactly what the core controller commands
     from the full measurement (pressures included)."""
     from ehm.signals import PlannedSample
     from ehm.sim.layers import ControlLayer
 
-    mapping = _arm_mapping(variant)
+    if variant == "C1_no_pressure_feedback":
+        mapping = deep_merge(_arm_mapping("C1"), {"controller": {"overrides": {"pressure_damping": 0.0}}})
+    else:
+        mapping = _arm_mapping(variant)
     sc = scenario_from_mapping(mapping)
     plant = build.build_plant(sc.plant)
     meas = plant.measure()
