@@ -5,8 +5,8 @@
 # (k_h(x) = βe·(A1²/V1 + A2²/V2) from the data-sheet volumes: scheduled over the pose).
 lightweight:
   kp: 4.0                 # 1/s
-  kv: 0.3                 # -, on the filtered velocity
-  velocity_filter: 0.01   # s, T_v of the velocity filter
+  kv: 0.1                 # -, on the filtered velocity (0.3, or 0.1 with T_v = 3 ms: limit cycles at boom-down corners)
+  velocity_filter: 0.03   # s, T_v of the velocity filter
   pressure_damping: 0.3   # -, ζ_p added to the hydraulic mode (0: no pressure feedback, no pressures read)
   pressure_filter: 5.0    # rad/s, high-pass corner: loads slower than this pass (the position loop holds them)
   bulk_modulus: 7.0e+8    # Pa, data-sheet βe (config/machine/wheel_loader_hydraulics.yaml)
