@@ -20,10 +20,9 @@ command:
     max_speed_z: 0.15          # m/s
     max_pitch_rate: 0.3        # rad/s
     timeout: 0.5               # s without /ehm/cmd_vel -> hold the pose
-    # box kept: scripts/stability_map.py --per-axis 2 found limit cycles (~1.1 Hz, 0.7-1.2 mm, tilt rod side
-    # cavitating) at two boom-down corners of the reachable workspace, tool at (1.19, -0.89) and (0.00, -0.12) m;
-    # far out and high, (2.14, 2.35) and (2.48, 3.05) m, the arm now holds (README)
-    workspace: {x_min: 0.8, x_max: 2.3, z_min: 0.0, z_max: 1.2, pitch_min: 0.0, pitch_max: 3.0}
+    # no workspace box: the teleop workspace is the reachable workspace (the IK clips to it). The
+    # lightweight controller holds without a limit cycle at all 27 poses of scripts/stability_map.py
+    # --per-axis 3 (strokes' corners, face and edge centres; largest amplitude 0.015 mm, README)
 planner:
   v_min: [-0.08, -0.12, -0.10]
   v_max: [0.08, 0.12, 0.10]

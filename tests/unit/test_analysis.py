@@ -91,7 +91,7 @@ def test_load_record_prefers_the_bag_then_a_scenario_yaml_beside_it(tmp_path):
     rec, src = load_record(tmp_path / "run" / "bag")
     rec_bag_plant = rec["resolved"]["plant"]
     assert src == "bag" and rec["scenario"]["name"] == "case1_constrained"
-    machine = load_yaml(ROOT / "config/machine/single_cylinder.yaml")["plant"]
+    machine = load_yaml(ROOT / mapping["plant"]["machine"])["plant"]      # the rig as built
     assert plant_parameters(rec)["mass"] == deep_merge(machine, mapping["plant"].get("overrides", {}))["mass"]
 
     with BagWriter(tmp_path / "old" / "bag"):

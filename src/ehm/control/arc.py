@@ -70,8 +70,8 @@ seed's model takes s = u). Two treatments, both from the data-sheet ω_v, ζ (``
 Documented choices
 ------------------
 * **Calculable part** Ḟ_hdc is the directional derivative of F_hd(x, ẋ, x_r, ẋ_r, ẍ_r, θ̂) along
-  (ẋ, ẍ̂, ẋ_r, ẍ_r, 0, θ̂̇) by a central difference (step ``DERIVATIVE_STEP`` s, error O(h²) ≈ 1e-9 of the
-  value); F_hx2 = ∂F_hd/∂ẋ likewise. F_hds2's gain depends on the state, so closed forms would be long;
+  (ẋ, ẍ̂, ẋ_r, ẍ_r, 0, θ̂̇) by a central difference (step ``DERIVATIVE_STEP`` = 1e-7 s: truncation ≈ 1e-5 of the
+  value where the tanh is steepest, round-off ≈ 1e-8); F_hx2 = ∂F_hd/∂ẋ likewise. F_hds2's gain depends on the state, so closed forms would be long;
   tests check both against the plant by finite differences along the true dynamics. The reference jerk is
   *not* available (the planner publishes up to ẍ_p), so its term m̂·x⃛_r joins the incalculable part
   (bounded by δ3 in h3).
@@ -105,7 +105,7 @@ PARAMETER_NAMES = ("inv_mass", "viscous_per_mass", "coulomb_per_mass", "load_per
 N_THETA = len(PARAMETER_NAMES)
 
 #: Time step [s] of the central differences of F_hd (calculable derivative, ∂F_hd/∂ẋ uses it × 1 m/s²).
-DERIVATIVE_STEP = 1.0e-6
+DERIVATIVE_STEP = 1.0e-7
 
 #: Γ_0 [s/m²]: unit of the normalised adaptation rates (Γ_ii = γ_i·(θ_max,i − θ_min,i)²·Γ_0).
 RATE_UNIT = 1.0
