@@ -70,8 +70,8 @@ seed's model takes s = u). Two treatments, both from the data-sheet ω_v, ζ (``
 Documented choices
 ------------------
 * **Calculable part** Ḟ_hdc is the directional derivative of F_hd(x, ẋ, x_r, ẋ_r, ẍ_r, θ̂) along
-  (ẋ, ẍ̂, ẋ_r, ẍ_r, 0, θ̂̇) by a central difference (step ``DERIVATIVE_STEP`` = 1e-7 s: truncation ≈ 1e-5 of the
-  value where the tanh is steepest, round-off ≈ 1e-8); F_hx2 = ∂F_hd/∂ẋ likewise. F_hds2's gain depends on the state, so closed forms would be long;
+  (ẋ, ẍ̂, ẋ_r, ẍ_r, 0, θ̂̇) by central differences at h = ``DERIVATIVE_STEP`` = 1e-7 s and h/2, Richardson-combined (truncation
+  O(h⁴), round-off ≈ 1e-8 of the value); F_hx2 = ∂F_hd/∂ẋ likewise. F_hds2's gain depends on the state, so closed forms would be long;
   tests check both against the plant by finite differences along the true dynamics. The reference jerk is
   *not* available (the planner publishes up to ẍ_p), so its term m̂·x⃛_r joins the incalculable part
   (bounded by δ3 in h3).
@@ -360,10 +360,13 @@ def arc_terms(p: ArcParams, m: ArcCylinderModel, theta, theta_dot, x, v, P1, P2,
     td = list(theta_dot)
 
     def along(sg):
-        return _step1(p, m, [a + sg * h * b for a, b in zip(th, td)], x + sg * h * v, v + sg * h * acc_hat,
-                      xr + sg * h * vr, vr + sg * h * ar, ar + sg * h * jerk)[0]
+        return _step1(p, m, [a + sg * b for a, b in zip(th, td)], x + sg * v, v + sg * acc_hat,
+                      xr + sg * vr, vr + sg * ar, ar + sg * jerk)[0]
 
-    F_hd_dot_c = (along(1.0) - along(-1.0)) / (2.0 * h)
+    # central differences at h and h/2, Richardson-combined (truncation O(h⁴))
+    d_h = (along(h) - along(-h)) / (2.0 * h)
+    d_h2 = (along(0.5 * h) - along(-0.5 * h)) / h
+    F_hd_dot_c = (4.0 * d_h2 - d_h) / 3.0
     dF_dx2 = (_step1(p, m, th, x, v + h, xr, vr, ar)[0] - _step1(p, m, th, x, v - h, xr, vr, ar)[0]) / (2.0 * h)
     a1v, a2v = A1 / V1, A2 / V2
     f_v = (A1 * a1v + A2 * a2v) * v
