@@ -99,7 +99,7 @@ def test_step1_identity_z2dot(vals):
     assert z2dot == pytest.approx(rhs, rel=1e-9, abs=1e-9 * (abs(z2dot) + 1.0))
 
 
-def _fd_along(p, m, theta_hat, theta, s, t, u, h=1e-5):
+def _fd_along(p, m, theta_hat, theta, s, t, u, h=1e-6):
     """d/dt of (F_hd, F_h) along the true flow with θ̂ frozen: central differences at h and h/2 combined
     by Richardson extrapolation (error O(h⁴))."""
     d = true_derivs(theta, s, u)
@@ -128,9 +128,7 @@ def test_calculable_part_plus_incalculable_equals_total_derivative(vals):
     acc_hat = th[0] * T.F_h - th[1] * s[1] - th[2] * math.tanh(s[1] / VS) + th[3]
     dFhd, _ = _fd_along(p, m, theta_hat, theta, s, t, 0.3)
     expected = T.F_hd_dot_c + T.dF_dx2 * (acc - acc_hat)
-    # tolerance 1e-3: at ẋ ≈ 0 the steep tanh (v_s = 0.01 m/s) gives the finite difference along the true
-    # flow a truncation error of ~1.4e-4 (found by hypothesis at ẋ = 0); a missing term would be O(1)
-    assert dFhd == pytest.approx(expected, rel=1e-3, abs=1e-5 * (1 + abs(T.F_hd) + abs(expected)))
+    assert dFhd == pytest.approx(expected, rel=1e-4, abs=1e-5 * (1 + abs(T.F_hd) + abs(expected)))
 
 
 @settings(deadline=None, max_examples=40)

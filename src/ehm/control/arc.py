@@ -367,7 +367,10 @@ def arc_terms(p: ArcParams, m: ArcCylinderModel, theta, theta_dot, x, v, P1, P2,
     d_h = (along(h) - along(-h)) / (2.0 * h)
     d_h2 = (along(0.5 * h) - along(-0.5 * h)) / h
     F_hd_dot_c = (4.0 * d_h2 - d_h) / 3.0
-    dF_dx2 = (_step1(p, m, th, x, v + h, xr, vr, ar)[0] - _step1(p, m, th, x, v - h, xr, vr, ar)[0]) / (2.0 * h)
+    def in_v(dv):
+        return _step1(p, m, th, x, v + dv, xr, vr, ar)[0]
+
+    dF_dx2 = (4.0 * (in_v(0.5 * h) - in_v(-0.5 * h)) / h - (in_v(h) - in_v(-h)) / (2.0 * h)) / 3.0
     a1v, a2v = A1 / V1, A2 / V2
     f_v = (A1 * a1v + A2 * a2v) * v
     f_c = (a1v + a2v) * (P1 - P2)
