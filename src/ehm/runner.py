@@ -29,12 +29,12 @@ from pathlib import Path
 import yaml
 
 from ehm.config import REPO_ROOT
-from ehm.nodes import SUPERVISOR_ENV
+from ehm.nodes import PROGRESS_PREFIX, SUPERVISOR_ENV  # noqa: F401 (PROGRESS_PREFIX: public here too)
 from ehm.rosparams import params_file
 from ehm.sim.scenario import expand_variants, load_scenario_mapping, scenario_from_mapping
+from ehm.sim.schedule import wait_for_conditions  # noqa: F401 (derived from the schedule; public here too)
 
 NODES = ("recorder", "command", "planner", "controller", "actuation")
-PROGRESS_PREFIX = "EHM_PROGRESS "
 
 
 @dataclass
@@ -50,23 +50,6 @@ class RunResult:
     @property
     def ok(self) -> bool:
         return not self.died and not self.interrupted and self.exit_codes.get("actuation") == 0
-
-
-def wait_for_conditions(record: bool, scenario) -> list[str]:
-    """Subscriber counts the actuation node waits for before the lockstep starts, for a Scenario: the
-    command node reads the state batches where it needs every state (the arm,
-    ``ehm.sim.build.command_takes_every_state``) besides the planner-tick states; the controller reads
-    /ehm/hydraulics only if its law reads pressures (``ehm.sim.build.controller_reads_pressures``)."""
-    from ehm.sim.build import build_controller, command_takes_every_state, controller_reads_pressures
-
-    r = 1 if record else 0
-    c = 1 if command_takes_every_state(scenario.plant) else 0
-    h = 1 if controller_reads_pressures(build_controller(scenario)) else 0
-    return [f"/ehm/cylinder_states:{1 + r}", "/ehm/cylinder_states/planner_rate:2",
-            f"/ehm/cylinder_states/batch:{c}", f"/ehm/hydraulics:{h + r}", f"/ehm/setpoints:{1 + r}",
-            f"/ehm/planned:{1 + r}", f"/ehm/valve_commands:{1 + r}"] + \
-        ([f"/ehm/controller_state:{r}", f"/clock:{r}", f"/ehm/end_effector/measured:{r}",
-          f"/ehm/end_effector/desired:{r}"] if record else [])
 
 
 #: Scheduling niceness per node process. The recorder is outside the lockstep chain: on a busy machine it

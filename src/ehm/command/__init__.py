@@ -5,7 +5,8 @@ core: no ROS import.
 
 from ehm.command.keyboard import KeyboardParams, KeyboardPublisherParams, KeyboardTeleop
 from ehm.command.profile import ProfileParams, ProfileSource
-from ehm.command.setpoints import MODES, Setpoint, SetpointSource, make_setpoint_source
+from ehm.command.setpoints import MODES, Setpoint, SetpointSource
+from ehm.command.sources import make_setpoint_source
 from ehm.command.smoothstep import smoothstep7
 from ehm.command.task_path import SquarePath, TaskPathParams, TaskPathSource
 from ehm.command.teleop import TeleopIntegrator, TeleopParams, WorkspaceBox

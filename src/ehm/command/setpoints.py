@@ -9,7 +9,7 @@ command mode is a :class:`SetpointSource`:
   (:class:`~ehm.command.task_path.TaskPathSource`);
 - ``teleop``: an integrated operator twist (:class:`~ehm.command.teleop.TeleopIntegrator`).
 
-:func:`make_setpoint_source` builds one from its scenario mapping. No ROS import here.
+:func:`ehm.command.sources.make_setpoint_source` builds one from its scenario mapping. No ROS import here.
 """
 
 from __future__ import annotations
@@ -114,47 +114,3 @@ def check_positions(measured_positions: Any, n: int, what: str = "measured_posit
     if not np.all(np.isfinite(x)):
         raise ValueError(f"{what} must be finite, got {x}")
     return x
-
-
-def make_setpoint_source(mode: str, params: Mapping[str, Any], kinematics=None) -> SetpointSource:
-    """Build the setpoint source of a command mode from its scenario mapping.
-
-    Parameters
-    ----------
-    mode : {"teleop", "task", "profile"}
-        Command mode.
-    params : Mapping
-        The mode's section of the scenario YAML, converted with :func:`ehm.config.from_mapping` into
-        :class:`~ehm.command.teleop.TeleopParams`, :class:`~ehm.command.task_path.TaskPathParams` or
-        :class:`~ehm.command.profile.ProfileParams`; the config-key prefix in errors is ``mode``.
-    kinematics : ArmKinematics, optional
-        Required for "teleop" and "task" (tool pose <-> cylinder positions); ignored for "profile".
-
-    Returns
-    -------
-    SetpointSource
-
-    Raises
-    ------
-    ValueError
-        Unknown mode, or kinematics missing for a mode that needs it.
-    ehm.config.ConfigError
-        Invalid parameters (the message names the key); a task path with an unreachable waypoint.
-    """
-    from ehm.config import from_mapping
-
-    if mode == "profile":
-        from ehm.command.profile import ProfileParams, ProfileSource
-
-        return ProfileSource(from_mapping(ProfileParams, params, "profile"))
-    if mode in ("task", "teleop"):
-        if kinematics is None:
-            raise ValueError(f"command mode '{mode}' needs the arm kinematics (kinematics=None given)")
-        if mode == "task":
-            from ehm.command.task_path import TaskPathParams, TaskPathSource
-
-            return TaskPathSource(from_mapping(TaskPathParams, params, "task"), kinematics)
-        from ehm.command.teleop import TeleopIntegrator, TeleopParams
-
-        return TeleopIntegrator(from_mapping(TeleopParams, params, "teleop"), kinematics)
-    raise ValueError(f"unknown command mode {mode!r}; expected one of {list(MODES)}")

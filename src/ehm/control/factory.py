@@ -49,3 +49,11 @@ def make_controller(kind: str, params: Mapping, names: Sequence[str]):
     if kind == "pid":
         return PidController.from_mapping(params, names)
     raise ConfigError("kind", f"unknown controller kind {kind!r} (allowed: {list(KINDS)})")
+
+
+def controller_class(kind: str):
+    """The class :func:`make_controller` builds for ``kind`` (its class attributes, e.g.
+    ``reads_pressures``, without building it); None for a kind it does not know."""
+    return {"arc": AdaptiveRobustController, "drc": AdaptiveRobustController,
+            "lightweight": LightweightController, "open_loop": OpenLoopFeedforward,
+            "pid": PidController}.get(kind)

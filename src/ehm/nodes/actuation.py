@@ -29,7 +29,7 @@ from rosgraph_msgs.msg import Clock
 from ehm.nodes.common import (TOPICS, StateBatch, control_publisher, control_subscription, finite_array, hydraulics_msg,
                               node_config, node_kwargs, ns_to_time, qos, reorder, run_node, state_msg, time_to_ns)
 from ehm.nodes.graph import node_setup
-from ehm.runner import PROGRESS_PREFIX
+from ehm.nodes import PROGRESS_PREFIX
 from ehm.sim import build
 
 #: Sim time [s] between two progress lines (the runner's progress display and fault-injection hooks

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 from ehm.config import ConfigError, from_mapping
-from ehm.sim.layers import TickSchedule, period_ns_of
+from ehm.sim.schedule import Schedule, layer_specs
 from ehm.sim.scenario import Scenario, scenario_from_mapping
 
 
@@ -59,7 +59,8 @@ class NodeSetup:
     scenario: Scenario
     options: NodeOptions
     period_ns: int
-    schedule: TickSchedule
+    #: the declared tick schedule (ehm.sim.schedule): rates, inputs, fallbacks of every layer
+    schedule: Schedule
 
     @property
     def lockstep(self) -> bool:
@@ -67,9 +68,7 @@ class NodeSetup:
 
     @property
     def n_ticks(self) -> int:
-        import math
-
-        return int(math.floor(self.scenario.duration * self.scenario.rates.control + 1e-9))
+        return self.schedule.n_ticks
 
 
 def node_setup(config: Mapping[str, Any]) -> NodeSetup:
@@ -81,5 +80,5 @@ def node_setup(config: Mapping[str, Any]) -> NodeSetup:
     if opts.drop_fraction > 0 and sc.mode == "sim":
         raise ConfigError("node.drop_fraction", "message-loss injection needs mode: realtime (the lockstep "
                                                 "graph waits for every message of a tick)")
-    return NodeSetup(sc, opts, period_ns_of(sc.rates.control),
-                     TickSchedule(sc.rates.planner_every, sc.rates.command_every))
+    schedule = layer_specs(sc)
+    return NodeSetup(sc, opts, schedule.period_ns, schedule)

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Mapping, Optional
 
 from ehm.nodes.common import make_executor, parameter_overrides
-from ehm.runner import wait_for_conditions
+from ehm.sim.schedule import wait_for_conditions
 from ehm.sim.scenario import scenario_from_mapping
 
 

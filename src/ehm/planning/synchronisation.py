@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 
-from ehm.planning.nonlinear_filter import filter_acceleration
+from ehm.planning.filter_law import filter_acceleration
 
 #: Relative tolerance for "velocity parallel to the displacement" when re-targeting.
 PARALLEL_TOLERANCE = 1e-9

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ehm.signals import CylinderMeasurement, PlannedSample, Reference
+from ehm.signals import ControlOutput, CylinderMeasurement, PlannedSample, Reference
 
 NS_PER_S = 1_000_000_000
 
@@ -195,8 +195,28 @@ class PlanningLayer:
                              nxt.acceleration_min, nxt.acceleration_max)
 
 
+@dataclass
+class ControlStep:
+    """What the control layer does on one tick: the reference in force, the controller output (the
+    valve command), and whether that is the safe state (valves neutral) with the reason."""
+
+    reference: Reference
+    output: ControlOutput
+    #: '' (the controller's law), 'invalid feedback', 'e-stop', 'no plan' or 'plan stale'
+    neutral: str = ""
+    #: for the log: what was wrong ('' if nothing)
+    detail: str = ""
+
+
 class ControlLayer:
-    """Motion-control layer: propagates the latest planned sample and runs the controller every tick."""
+    """Motion-control layer: propagates the latest planned sample and runs the controller every tick.
+
+    Safety behaviour (:meth:`step`, used by the controller node; the offline loop has no faults and calls
+    :meth:`tick`): invalid feedback → valves neutral; e-stop engaged → valves neutral every tick, the
+    controller's state (θ̂, integrators) frozen until the release; no plan yet, or the latest plan older
+    than ``input_timeout`` [s] → valves neutral. The controller resumes from the next valid inputs (no
+    state jumps: the reference is the planner's, and the planner restarts from the measured state).
+    """
 
     def __init__(self, controller, names):
         from ehm.control.reference import ReferencePropagator
@@ -204,9 +224,13 @@ class ControlLayer:
         self.controller = controller
         self.names = tuple(names)
         self.propagator = ReferencePropagator(self.names)
+        self.mode = getattr(controller, "mode", "spool")
+        #: True once :meth:`reset` ran (the node resets from its first valid measurement)
+        self.initialised = False
 
     def reset(self, meas: CylinderMeasurement) -> None:
         self.controller.reset(meas)
+        self.initialised = True
 
     def set_plan(self, t: float, sample: PlannedSample) -> None:
         self.propagator.set_sample(sample, t)
@@ -215,6 +239,31 @@ class ControlLayer:
         """(Reference, ControlOutput) at control tick time ``t`` [s]."""
         ref: Reference = self.propagator.reference(t)
         return ref, self.controller.update(ref, meas, dt)
+
+    def neutral(self, reason: str, detail: str = "") -> ControlStep:
+        """The safe state: zero valve command; reference and errors NaN (none in force)."""
+        n = len(self.names)
+        zero, nan = np.zeros(n), np.full(n, np.nan)
+        out = ControlOutput(command=zero, mode=self.mode, saturated=np.zeros(n, dtype=bool),
+                            position_error=nan, velocity_error=nan, load_force_estimate=nan)
+        return ControlStep(Reference(nan, nan, nan), out, reason, detail)
+
+    def step(self, t: float, meas: CylinderMeasurement | None, dt: float, estop: bool = False,
+             input_timeout: float | None = None, feedback_error: str = "") -> ControlStep:
+        """One control tick at ``t`` [s] with the safety behaviour of the class docstring. ``meas`` None
+        (with ``feedback_error`` saying why) is invalid feedback. ``input_timeout`` None: no staleness check."""
+        if meas is None:
+            return self.neutral("invalid feedback", feedback_error)
+        if not self.initialised:
+            self.reset(meas)
+        if estop:
+            return self.neutral("e-stop")
+        if input_timeout is not None and self.propagator.is_stale(t, input_timeout):
+            if self.propagator.sample is None:
+                return self.neutral("no plan", "waiting for the first plan")
+            return self.neutral("plan stale", f"plan stale at t = {t:.3f} s (age {self.propagator.age(t):.3f} s)")
+        ref, out = self.tick(t, meas, dt)
+        return ControlStep(ref, out)
 
 
 @dataclass

@@ -15,7 +15,6 @@ lockstep graph run equal this loop's measurements bit for bit.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Callable, Optional
 
@@ -23,8 +22,9 @@ import numpy as np
 
 from ehm.rundata import RunData
 from ehm.sim import build
-from ehm.sim.layers import CommandLayer, ControlLayer, PlanningLayer, TickSchedule, period_ns_of, tick_time
+from ehm.sim.layers import CommandLayer, ControlLayer, PlanningLayer, tick_time
 from ehm.sim.scenario import Scenario
+from ehm.sim.schedule import layer_specs
 
 
 @dataclass
@@ -47,15 +47,15 @@ class ClosedLoop:
                                           1.0 / sc.rates.command, build.strokes(self.plant))
         with build.section("controller"):
             self.control = ControlLayer(build.build_controller(sc), sc.names)
-        self.schedule = TickSchedule(sc.rates.planner_every, sc.rates.command_every)
-        self.period_ns = period_ns_of(sc.rates.control)
+        self.schedule = layer_specs(sc)
+        self.period_ns = self.schedule.period_ns
         self.dt = self.period_ns / 1e9
         self.k = 0
 
     @property
     def n_ticks(self) -> int:
         """Control ticks of the run: t_k for k = 0 .. n_ticks-1 (the last state is at duration)."""
-        return int(math.floor(self.scenario.duration * self.scenario.rates.control + 1e-9))
+        return self.schedule.n_ticks
 
     def run(self, progress: Optional[Callable[[float], None]] = None) -> RunData:
         """Run the whole scenario and return its time series."""
@@ -88,14 +88,14 @@ class ClosedLoop:
                 self.command.reset(meas)
                 self.planning.reset(meas)
                 self.control.reset(meas)
-            if self.schedule.is_command_tick(k):
+            if self.schedule["command"].is_tick(k):
                 sp = self.command.tick(tk)
                 self.planning.set_setpoint(tk, sp)
                 tc.append(tk)
                 XD.append(sp.position)
                 VD.append(sp.velocity)
                 PD.append((sp.pose.x, sp.pose.z, sp.pose.pitch) if sp.pose is not None else (np.nan,) * 3)
-            if self.schedule.is_planner_tick(k):
+            if self.schedule["planner"].is_tick(k):
                 s = self.planning.tick(tk)
                 self.control.set_plan(tk, s)
                 tp.append(tk)

@@ -1,0 +1,198 @@
+"""Messages <-> the cores' signals (validated: a bad message is a ValueError naming the field)."""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from ehm_msgs.msg import ControllerState, CylinderStateBatch, CylinderTrajectory, HydraulicState, ValveCommand
+from geometry_msgs.msg import PoseStamped
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+
+from ehm.signals import ControlOutput, CylinderMeasurement, PlannedSample
+from ehm.sim.layers import NS_PER_S  # one definition of the tick clock
+
+
+# --- time -----------------------------------------------------------------------------------------------
+def ns_to_time(ns: int) -> Time:
+    return Time(sec=int(ns // NS_PER_S), nanosec=int(ns % NS_PER_S))
+
+
+def time_to_ns(t: Time) -> int:
+    return int(t.sec) * NS_PER_S + int(t.nanosec)
+
+
+def header(ns: int, frame_id: str = "base_link") -> Header:
+    return Header(stamp=ns_to_time(ns), frame_id=frame_id)
+
+
+# --- signals <-> messages -------------------------------------------------------------------------------
+def finite_array(values: Sequence[float], n: int, what: str) -> np.ndarray:
+    """Array of length ``n`` with finite values, else ValueError naming ``what``."""
+    a = np.asarray(list(values), dtype=float)
+    if a.size != n:
+        raise ValueError(f"{what}: expected {n} values, got {a.size}")
+    # a finite sum proves every entry finite (cheaper than np.all(np.isfinite) on a few values); an
+    # overflowing sum of finite values falls through to the exact test
+    if not math.isfinite(float(a.sum())) and not np.all(np.isfinite(a)):
+        raise ValueError(f"{what}: non-finite value in {a.tolist()}")
+    return a
+
+
+def reorder(names_msg: Sequence[str], names: Sequence[str], what: str) -> list[int]:
+    """Indices mapping the message's name order onto ``names``; ValueError for unknown/missing names."""
+    names_msg = list(names_msg)
+    if names_msg == list(names) and len(set(names_msg)) == len(names_msg):
+        return list(range(len(names_msg)))   # the usual case: the same order
+    if len(set(names_msg)) != len(names_msg):
+        raise ValueError(f"{what}: duplicate names {names_msg}")
+    missing = [n for n in names if n not in names_msg]
+    unknown = [n for n in names_msg if n not in names]
+    if missing or unknown:
+        raise ValueError(f"{what}: names {names_msg} do not match {list(names)}"
+                         f"{' (missing ' + str(missing) + ')' if missing else ''}"
+                         f"{' (unknown ' + str(unknown) + ')' if unknown else ''}")
+    return [names_msg.index(n) for n in names]
+
+
+def joint_state_msg(ns: int, names: Sequence[str], position, velocity=(), effort=()):
+    return JointState(header=header(ns), name=list(names), position=[float(v) for v in position],
+                      velocity=[float(v) for v in velocity], effort=[float(v) for v in effort])
+
+
+def measurement_msgs(ns: int, names: Sequence[str], meas: CylinderMeasurement, head_area, rod_area,
+                     tipping_moment: float = 0.0):
+    """(JointState, HydraulicState) for a measurement: :func:`state_msg`, :func:`hydraulics_msg`."""
+    return state_msg(ns, names, meas, head_area, rod_area), hydraulics_msg(ns, names, meas, tipping_moment)
+
+
+def state_msg(ns: int, names: Sequence[str], meas: CylinderMeasurement, head_area, rod_area):
+    """/ehm/cylinder_states JointState of a measurement: x [m], ẋ [m/s], effort = P_head*A_head -
+    P_rod*A_rod [N] (areas [m²])."""
+    force = meas.head_pressure * np.asarray(head_area) - meas.rod_pressure * np.asarray(rod_area)
+    return joint_state_msg(ns, names, meas.position, meas.velocity, force)
+
+
+def hydraulics_msg(ns: int, names: Sequence[str], meas: CylinderMeasurement, tipping_moment: float = 0.0):
+    """/ehm/hydraulics HydraulicState of a measurement (pressures [Pa], flows [m³/s], tipping moment [N·m])."""
+    return HydraulicState(header=header(ns), name=list(names),
+                        head_pressure=meas.head_pressure.tolist(), rod_pressure=meas.rod_pressure.tolist(),
+                        head_flow=meas.head_flow.tolist(), rod_flow=meas.rod_flow.tolist(),
+                        supply_pressure=float(meas.supply_pressure), pump_flow=float(meas.pump_flow),
+                        load_sensing_pressure=float(meas.load_sensing_pressure),
+                        tipping_moment=float(tipping_moment))
+
+
+def measurement_from_msgs(names: Sequence[str], js, hs, tank_pressure: float = 0.0) -> CylinderMeasurement:
+    """CylinderMeasurement from a JointState and a HydraulicState (validated; ValueError if bad)."""
+    n = len(names)
+    idx = reorder(js.name, names, "cylinder_states")
+    pos = finite_array(js.position, n, "cylinder_states.position")[idx]
+    vel = finite_array(js.velocity, n, "cylinder_states.velocity")[idx]
+    if hs is None:
+        nan = np.full(n, np.nan)
+        return CylinderMeasurement(pos, vel, nan, nan, tank_pressure=tank_pressure)
+    hidx = reorder(hs.name, names, "hydraulics")
+    return CylinderMeasurement(
+        position=pos, velocity=vel,
+        head_pressure=finite_array(hs.head_pressure, n, "hydraulics.head_pressure")[hidx],
+        rod_pressure=finite_array(hs.rod_pressure, n, "hydraulics.rod_pressure")[hidx],
+        head_flow=np.asarray(hs.head_flow, dtype=float)[hidx] if len(hs.head_flow) == n else np.zeros(n),
+        rod_flow=np.asarray(hs.rod_flow, dtype=float)[hidx] if len(hs.rod_flow) == n else np.zeros(n),
+        supply_pressure=float(hs.supply_pressure), tank_pressure=tank_pressure,
+        pump_flow=float(hs.pump_flow), load_sensing_pressure=float(hs.load_sensing_pressure))
+
+
+class StateBatch:
+    """The /ehm/cylinder_states messages of consecutive ticks, gathered into one CylinderStateBatch."""
+
+    def __init__(self, names: Sequence[str]):
+        self.names = list(names)
+        self.clear()
+
+    def clear(self) -> None:
+        self._stamps: list[int] = []
+        self._pos: list[float] = []
+        self._vel: list[float] = []
+        self._eff: list[float] = []
+
+    def __len__(self) -> int:
+        return len(self._stamps)
+
+    def add(self, ns: int, js) -> None:
+        """Append the state message ``js`` stamped ``ns`` [ns] (its arrays in ``names`` order)."""
+        self._stamps.append(ns)
+        self._pos.extend(js.position)
+        self._vel.extend(js.velocity)
+        self._eff.extend(js.effort)
+
+    def message(self):
+        """The CylinderStateBatch of everything added since the last :meth:`clear` (at least one state)."""
+        if not self._stamps:
+            raise ValueError("an empty state batch has no stamp")
+        return CylinderStateBatch(header=header(self._stamps[-1]), name=self.names,
+                                  stamp=[ns_to_time(ns) for ns in self._stamps],
+                                  position=self._pos, velocity=self._vel, effort=self._eff)
+
+
+def batch_measurements(names: Sequence[str], msg) -> list[tuple[int, CylinderMeasurement]]:
+    """[(stamp [ns], CylinderMeasurement without pressures)] of a CylinderStateBatch, validated as
+    :func:`measurement_from_msgs` validates one state (ValueError naming the field if bad)."""
+    n, m = len(names), len(msg.stamp)
+    if m == 0:
+        raise ValueError("state batch: no samples")
+    idx = reorder(msg.name, names, "state batch")
+    pos = finite_array(msg.position, m * n, "state batch.position").reshape(m, n)[:, idx]
+    vel = finite_array(msg.velocity, m * n, "state batch.velocity").reshape(m, n)[:, idx]
+    stamps = [time_to_ns(t) for t in msg.stamp]
+    if any(b <= a for a, b in zip(stamps, stamps[1:])):
+        raise ValueError("state batch: stamps not increasing")
+    nan = np.full(n, np.nan)
+    return [(ns, CylinderMeasurement(pos[j], vel[j], nan, nan)) for j, ns in enumerate(stamps)]
+
+
+def planned_msg(ns: int, names: Sequence[str], s: PlannedSample):
+    return CylinderTrajectory(
+        header=header(ns), name=list(names), position=s.position.tolist(), velocity=s.velocity.tolist(),
+        acceleration=s.acceleration.tolist(), velocity_min=s.velocity_min.tolist(),
+        velocity_max=s.velocity_max.tolist(), acceleration_min=s.acceleration_min.tolist(),
+        acceleration_max=s.acceleration_max.tolist())
+
+
+def planned_from_msg(names: Sequence[str], msg) -> PlannedSample:
+    n = len(names)
+    idx = reorder(msg.name, names, "planned")
+    f = lambda field: finite_array(getattr(msg, field), n, f"planned.{field}")[idx]  # noqa: E731
+    return PlannedSample(f("position"), f("velocity"), f("acceleration"), f("velocity_min"),
+                         f("velocity_max"), f("acceleration_min"), f("acceleration_max"))
+
+
+def valve_msg(ns: int, names: Sequence[str], command, mode: str):
+    return ValveCommand(header=header(ns), name=list(names), command=[float(c) for c in command], mode=mode)
+
+
+def controller_state_msg(ns: int, kind: str, names: Sequence[str], ref, out: ControlOutput):
+    est = np.asarray(out.parameter_estimates, dtype=float).reshape(-1)
+    load = np.asarray(out.load_force_estimate, dtype=float).reshape(-1)
+    return ControllerState(
+        header=header(ns), controller=kind, name=list(names),
+        reference_position=np.asarray(ref.position, dtype=float).tolist(),
+        reference_velocity=np.asarray(ref.velocity, dtype=float).tolist(),
+        position_error=np.asarray(out.position_error, dtype=float).tolist(),
+        velocity_error=np.asarray(out.velocity_error, dtype=float).tolist(),
+        command=np.asarray(out.command, dtype=float).tolist(),
+        saturated=[bool(s) for s in np.asarray(out.saturated).reshape(-1)],
+        parameter_names=list(out.parameter_names), parameter_estimates=est.tolist(),
+        load_force_estimate=load.tolist())
+
+
+def pose_msg(ns: int, x: float, z: float, pitch: float):
+    """PoseStamped in base_link for a planar tool pose (x, z [m], pitch about +y [rad])."""
+    m = PoseStamped(header=header(ns))
+    m.pose.position.x, m.pose.position.y, m.pose.position.z = float(x), 0.0, float(z)
+    m.pose.orientation.w = math.cos(pitch / 2.0)
+    m.pose.orientation.y = math.sin(pitch / 2.0)
+    return m

@@ -1,0 +1,120 @@
+"""Running a node as a process: executor, spin loop with clean shutdown on SIGINT/SIGTERM, and the
+supervisor watchdog (a node started by the runner exits when the runner is gone)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import time
+
+import rclpy
+
+from ehm.config import ConfigError
+from ehm.nodes import SUPERVISOR_ENV
+
+
+def make_executor(kind: str = "single", context=None):
+    """'single' (SingleThreadedExecutor) or 'events' (rclpy.experimental.EventsExecutor; always spun with
+    a finite timeout, see ROS_WHEELS.md)."""
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    if kind == "single":
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f"executor must be 'single' or 'events', got {kind!r}")
+
+
+#: How often [s] a node started by the runner checks that the runner is still alive.
+SUPERVISOR_CHECK_PERIOD = 1.0
+#: How often [s] the spin loop asks rclpy whether the context is still valid.
+OK_CHECK_PERIOD = 0.05
+
+
+def _supervisor_pid() -> int | None:
+    try:
+        pid = int(os.environ.get(SUPERVISOR_ENV, ""))
+    except ValueError:
+        return None
+    return pid if pid > 0 else None
+
+
+def _alive(pid: int) -> bool:
+    """True while ``pid`` exists and has not been reaped (a zombie counts as gone)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    try:
+        with open(f"/proc/{pid}/stat", "rb") as fh:
+            return fh.read().split(b")")[-1].split()[0] != b"Z"
+    except OSError:
+        return True
+
+
+def run_node(factory, argv: list[str] | None = None, executor: str = "single") -> int:
+    """Create the node from ``factory()``, spin until shutdown/SIGINT/SIGTERM or ``node.done``, return
+    the exit code (``node.exit_code`` if set; 2 for a configuration error)."""
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    stop = {"flag": False}
+
+    def _stop(*_):
+        stop["flag"] = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    node = None
+    code = 0
+    supervisor = _supervisor_pid()
+    try:
+        try:
+            node = factory()
+        except (ConfigError, ValueError) as exc:
+            print(f"[ehm] configuration error: {exc}", file=sys.stderr, flush=True)
+            return 2
+        poll_period = getattr(node, "poll_period", 0.0) if callable(getattr(node, "poll", None)) else 0.0
+        ex = None
+        if not poll_period:
+            ex = make_executor(getattr(node, "executor_kind", executor))
+            ex.add_node(node)
+        last_check = last_ok = time.monotonic()
+        monotonic = time.monotonic
+        while not stop["flag"] and not getattr(node, "done", False):
+            if ex is not None:
+                ex.spin_once(timeout_sec=0.05)
+            else:  # a polling node (the recorder): batch takes, no executor, no wake-up per message
+                node.poll()
+                time.sleep(poll_period)
+            now = monotonic()
+            if now - last_ok > OK_CHECK_PERIOD:   # rclpy.ok() takes a lock: not once per message
+                last_ok = now
+                if not rclpy.ok():
+                    break
+            if supervisor is not None and now - last_check > SUPERVISOR_CHECK_PERIOD:
+                last_check = now
+                if not _alive(supervisor):
+                    node.get_logger().error(f"supervising runner (pid {supervisor}) is gone: exiting")
+                    code = 4
+                    break
+        code = code or int(getattr(node, "exit_code", 0) or 0)
+        if ex is None:
+            node.poll()   # what arrived since the last take
+        close = getattr(node, "close", None)
+        if callable(close):
+            close()
+        if ex is not None:
+            ex.shutdown(timeout_sec=1.0)
+    finally:
+        if node is not None:
+            try:
+                node.destroy_node()
+            except Exception:  # noqa: BLE001 - shutting down anyway
+                pass
+        if rclpy.ok():
+            rclpy.shutdown()
+    return code

@@ -1,0 +1,52 @@
+"""QoS of the ehm topics, and the publishers/subscriptions of the control topics (reliable or best
+effort as the graph chooses, with message-loss injection where configured)."""
+
+from __future__ import annotations
+
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from ehm.nodes.cdr import stamp_ns
+from ehm.nodes.faults import LossyPublisher
+from ehm.nodes.topics import CONTROL_TOPICS
+
+#: History depth of the ehm topics' publishers and subscriptions (messages).
+QOS_DEPTH = 10000
+
+
+def qos(depth: int = QOS_DEPTH, best_effort: bool = False) -> QoSProfile:
+    """Keep-last QoS used on the ehm topics (reliable by default). Deep (10 s at 1 kHz) so that a subscriber
+    lagging behind (the recorder on a loaded machine, or during a run advancing without its controller)
+    loses nothing, while a writer never blocks: the control loop is never slowed by a slow reader."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE)
+
+
+def control_publisher(node, msgtype, topic: str, options):
+    """Publisher of a control topic with the graph's QoS choice and, if configured, message loss."""
+    pub = node.create_publisher(msgtype, topic, qos(best_effort=options.best_effort))
+    if options.drop_fraction > 0.0:
+        seed = options.drop_seed * 1000 + CONTROL_TOPICS.index(topic)
+        return LossyPublisher(pub, options.drop_fraction, seed)
+    return pub
+
+
+def control_subscription(node, msgtype, topic: str, callback, options):
+    """Subscription of a control topic (best effort when the graph uses it; compatible with reliable)."""
+    return node.create_subscription(msgtype, topic, callback, qos(best_effort=options.best_effort))
+
+
+def decimated_subscription(node, msgtype, topic: str, callback, options, accept):
+    """A control-topic subscription that deserialises only the messages whose header stamp [ns] passes
+    ``accept(stamp_ns)`` and hands those to ``callback(msg)``.
+
+    The others cost a raw-bytes callback and a 12-byte stamp read instead of a full Python message (the
+    rig's command node reads the planner-tick states at its own, slower ticks in lockstep). A payload too short to hold a stamp is handed to ``callback`` as well (its
+    deserialisation error surfaces there, as for an ordinary subscription)."""
+    from rclpy.serialization import deserialize_message
+
+    def raw(data: bytes):
+        ns = stamp_ns(data)
+        if ns is None or accept(ns):
+            callback(deserialize_message(data, msgtype))
+
+    return node.create_subscription(msgtype, topic, raw, qos(best_effort=options.best_effort), raw=True)

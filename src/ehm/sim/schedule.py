@@ -1,0 +1,245 @@
+"""The tick schedule of the four layers, declared once (no ROS import).
+
+Every control tick k has the time t_k = k · period (integer nanoseconds, :func:`ehm.sim.layers.tick_time`).
+A layer acts on the ticks k with ``k % every == 0``; on such a tick it needs the inputs whose own
+``every`` divides k (a planner tick needs the state of that tick, and on command ticks also the setpoint
+stamped t_k). What a layer does when an input is missing or stale (its *fallback*) and on an e-stop is
+declared with it; the code of those fallbacks is in the ROS-free layers of :mod:`ehm.sim.layers`.
+
+One :class:`Schedule` (``layer_specs(scenario)``) drives
+
+- the offline loop (:mod:`ehm.sim.loop`): which layers act on tick k, in the order of :data:`ORDER`;
+- the lockstep nodes (``ehm.nodes.adapter``): the inputs each node waits for on its tick, which of them
+  may be declared dead after ``node.lockstep_timeout`` (wall) so that a dead upstream node never blocks
+  the graph, and which topic each input is read from;
+- the runner: the subscriber counts the actuation node waits for before the lockstep starts
+  (:meth:`Schedule.wait_for`), including whether the controller reads /ehm/hydraulics at all.
+
+Ports are the topics of the design contract (docs/design.md); ``recorded`` ones are what the recorder
+writes to the bag.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ehm.sim.layers import period_ns_of, tick_time
+
+
+@dataclass(frozen=True)
+class Port:
+    """One topic of the graph: key, ROS name, whether the recorder writes it."""
+
+    key: str
+    topic: str
+    recorded: bool = True
+
+
+#: The topics of the design contract (default namespace /ehm), by key.
+PORTS: dict[str, Port] = {p.key: p for p in (
+    Port("cmd_vel", "/ehm/cmd_vel"),
+    Port("setpoints", "/ehm/setpoints"),
+    Port("planned", "/ehm/planned"),
+    Port("valve_commands", "/ehm/valve_commands"),
+    Port("cylinder_states", "/ehm/cylinder_states"),
+    # the states of planner ticks only (the same messages): the lockstep input of the planner and of the
+    # rig's command node; not recorded (its content is on /ehm/cylinder_states)
+    Port("planner_rate_states", "/ehm/cylinder_states/planner_rate", recorded=False),
+    # the states of the ticks since the last planner tick in one CylinderStateBatch (lockstep): the input of
+    # the arm's command node; not recorded either
+    Port("state_batches", "/ehm/cylinder_states/batch", recorded=False),
+    Port("hydraulics", "/ehm/hydraulics"),
+    Port("controller_state", "/ehm/controller_state"),
+    Port("ee_desired", "/ehm/end_effector/desired"),
+    Port("ee_measured", "/ehm/end_effector/measured"),
+    Port("estop", "/ehm/estop"),
+    Port("clock", "/clock"),
+)}
+
+#: Topic name by port key (what ``ehm.nodes.common.TOPICS`` always was).
+TOPICS: dict[str, str] = {k: p.topic for k, p in PORTS.items()}
+
+#: Order in which the layers act within one control tick (offline loop and lockstep chain alike).
+ORDER = ("actuation", "command", "planner", "controller")
+
+
+@dataclass(frozen=True)
+class InputSpec:
+    """An input of a layer.
+
+    name: the layer's own name for it. port / realtime_port: its topic key in lockstep / real-time mode.
+    every: control ticks between the ticks that need it (0: never waited for, the latest value is used).
+    may_die: after ``node.lockstep_timeout`` (wall) without it the layer goes on with ``fallback`` and
+    stops waiting for it until it comes back; an input that may not die is always waited for (without it
+    there is nothing to act on). fallback: what the layer does without it (documentation of the code in
+    :mod:`ehm.sim.layers`).
+    """
+
+    name: str
+    port: str
+    every: int = 0
+    may_die: bool = False
+    fallback: str = ""
+    realtime_port: str | None = None
+
+    def needed_at(self, k: int) -> bool:
+        return self.every > 0 and k % self.every == 0
+
+    def topic_key(self, lockstep: bool) -> str:
+        return self.port if lockstep or self.realtime_port is None else self.realtime_port
+
+
+@dataclass(frozen=True)
+class LayerSpec:
+    """One layer: its node, rate (``every`` control ticks), inputs, outputs, e-stop behaviour."""
+
+    name: str
+    every: int
+    inputs: tuple[InputSpec, ...]
+    outputs: tuple[str, ...]
+    estop: str
+    #: further subscriptions that are never waited for (e-stop, operator twist, ...): port keys
+    listens: tuple[str, ...] = ("estop",)
+
+    def is_tick(self, k: int) -> bool:
+        return k % self.every == 0
+
+    def needs(self, k: int) -> list[str]:
+        """Names of the inputs tick ``k`` waits for (lockstep)."""
+        return [i.name for i in self.inputs if i.needed_at(k)]
+
+    def input(self, name: str) -> InputSpec:
+        for i in self.inputs:
+            if i.name == name:
+                return i
+        raise KeyError(f"layer '{self.name}' has no input '{name}'")
+
+    @property
+    def may_die(self) -> frozenset[str]:
+        return frozenset(i.name for i in self.inputs if i.may_die)
+
+    def subscriptions(self, lockstep: bool) -> list[str]:
+        """Port keys this layer's node subscribes to."""
+        return [i.topic_key(lockstep) for i in self.inputs] + list(self.listens)
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """The declared tick schedule of one scenario run."""
+
+    period_ns: int
+    n_ticks: int
+    planner_every: int
+    command_every: int
+    lockstep: bool
+    layers: dict[str, LayerSpec] = field(default_factory=dict)
+    #: the controller's law reads chamber pressures (its node then needs /ehm/hydraulics)
+    reads_pressures: bool = True
+    #: the command layer needs the measured state of every tick (the arm: measured tool pose)
+    command_takes_every_state: bool = False
+
+    def __getitem__(self, name: str) -> LayerSpec:
+        return self.layers[name]
+
+    def time(self, k: int) -> float:
+        return tick_time(k, self.period_ns)
+
+    def tick_of(self, ns: int) -> int:
+        """Control tick of a stamp [ns]."""
+        return ns // self.period_ns
+
+    def is_command_tick(self, k: int) -> bool:
+        return k % self.command_every == 0
+
+    def is_planner_tick(self, k: int) -> bool:
+        return k % self.planner_every == 0
+
+    def acting(self, k: int) -> list[str]:
+        """The layers acting on tick ``k``, in :data:`ORDER`."""
+        return [n for n in ORDER if self.layers[n].is_tick(k)]
+
+    def readers(self, port: str, lockstep: bool | None = None) -> list[str]:
+        """Layers whose nodes subscribe to ``port``."""
+        ls = self.lockstep if lockstep is None else lockstep
+        return [n for n in ORDER if port in self.layers[n].subscriptions(ls)]
+
+    def wait_for(self, record: bool) -> list[str]:
+        """The actuation node's start-up conditions "topic:count" (lockstep): every port a layer
+        publishes, with the number of its readers (+1 for the recorder where it is recorded)."""
+        out = []
+        for n in ORDER:
+            for port in self.layers[n].outputs:
+                count = len(self.readers(port, lockstep=True)) + (1 if record and PORTS[port].recorded else 0)
+                if count or port in _ALWAYS_LISTED:
+                    out.append(f"{PORTS[port].topic}:{count}")
+        return out
+
+
+#: ports listed in wait_for even with no reader (count 0: a condition that always holds, kept so the list
+#: names every control topic of the lockstep chain)
+_ALWAYS_LISTED = ("state_batches", "hydraulics", "cylinder_states", "setpoints", "planned", "valve_commands")
+
+
+def reads_pressures(kind: str) -> bool:
+    """Whether the controller ``kind``'s law reads the chamber pressures (True where it does not say)."""
+    from ehm.control.factory import controller_class
+
+    return bool(getattr(controller_class(kind), "reads_pressures", True))
+
+
+def layer_specs(scenario) -> Schedule:
+    """The schedule of a :class:`~ehm.sim.scenario.Scenario` (rates, plant kind, controller kind)."""
+    rates = scenario.rates
+    P, C = rates.planner_every, rates.command_every
+    lockstep = scenario.mode == "sim"
+    every_state = scenario.plant.kind == "arm"
+    pressures = reads_pressures(scenario.controller.kind)
+    command_inputs = [InputSpec("state", "planner_rate_states", C, realtime_port="cylinder_states",
+                                fallback="a state that is invalid skips the tick (no setpoint)")]
+    listens = ["estop"]
+    if every_state and lockstep:
+        listens.insert(0, "state_batches")
+    if scenario.command.mode == "teleop":
+        listens.insert(0, "cmd_vel")
+    controller_inputs = [InputSpec("state", "cylinder_states", 1,
+                                   fallback="invalid feedback: valves neutral")]
+    if pressures:
+        controller_inputs.append(InputSpec("hyd", "hydraulics", 1, fallback="invalid feedback: valves neutral"))
+    controller_inputs.append(InputSpec(
+        "plan", "planned", P, may_die=True,
+        fallback="no plan: the last one is propagated until it is older than node.input_timeout, then "
+                 "valves neutral"))
+    layers = {
+        "command": LayerSpec(
+            "command", C, tuple(command_inputs), ("setpoints", "ee_desired", "ee_measured"),
+            estop="hold the measured positions (the source's clock stops); resume where it stopped",
+            listens=tuple(listens)),
+        "planner": LayerSpec(
+            "planner", P,
+            (InputSpec("state", "planner_rate_states", P, realtime_port="cylinder_states",
+                       fallback="no valid state to start from: nothing published for the tick"),
+             InputSpec("setpoint", "setpoints", C, may_die=True,
+                       fallback="keep the last target (its extrapolation rests after one command period)")),
+            ("planned",),
+            estop="frozen at the measured state, at rest; after the release it plans from there"),
+        "controller": LayerSpec(
+            "controller", 1, tuple(controller_inputs), ("valve_commands", "controller_state"),
+            estop="valves neutral every tick, the controller's state frozen"),
+        "actuation": LayerSpec(
+            "actuation", 1,
+            (InputSpec("command", "valve_commands", 1, may_die=True,
+                       fallback="neutral valve command; after node.lockstep_timeout the run goes on "
+                                "without waiting for the controller"),),
+            ("cylinder_states", "planner_rate_states", "state_batches", "hydraulics", "clock"),
+            estop="valves neutral from the next control period on, whatever the controller sends"),
+    }
+    period_ns = period_ns_of(rates.control)
+    n_ticks = int(math.floor(scenario.duration * rates.control + 1e-9))
+    return Schedule(period_ns, n_ticks, P, C, lockstep, layers, pressures, every_state)
+
+
+def wait_for_conditions(record: bool, scenario) -> list[str]:
+    """Subscriber counts the actuation node waits for before the lockstep starts ("topic:count"), derived
+    from the scenario's schedule (:meth:`Schedule.wait_for`)."""
+    return layer_specs(scenario).wait_for(record)
