@@ -31,7 +31,7 @@ import yaml
 from ehm.config import REPO_ROOT
 from ehm.nodes import PROGRESS_PREFIX, SUPERVISOR_ENV  # noqa: F401 (PROGRESS_PREFIX: public here too)
 from ehm.rosparams import params_file
-from ehm.sim.scenario import expand_variants, load_scenario_mapping, scenario_from_mapping
+from ehm.sim.scenario import expand_variants, load_scenario_mapping, resolve_scenario, scenario_from_mapping
 from ehm.sim.schedule import wait_for_conditions  # noqa: F401 (derived from the schedule; public here too)
 
 NODES = ("recorder", "command", "planner", "controller", "actuation")
@@ -117,7 +117,9 @@ class GraphRun:
                  domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True):
         self.name = name
         self.mapping = mapping
-        self.scenario = scenario_from_mapping(mapping)
+        #: what the nodes receive: the run with its files inline (a node needs no config/ checkout)
+        self.resolved = resolve_scenario(mapping)
+        self.scenario = scenario_from_mapping(self.resolved)
         # validate everything before starting anything: build the run's core objects once (~0.1 s)
         from ehm.sim.loop import ClosedLoop
 
@@ -143,12 +145,12 @@ class GraphRun:
                     continue
                 cfg = {"output": str(self.out / "bag"), "executor": self.executor,
                        "best_effort": bool(self.extra.get("all", {}).get("best_effort", False)),
-                       "run": {"name": self.name, "scenario": self.mapping}}   # the bag's run record
+                       "run": {"name": self.name, "scenario": self.resolved}}   # the bag's run record
             else:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
                 if node == "actuation" and self.scenario.mode == "sim":
                     opts.setdefault("wait_for", wait_for_conditions(self.record, self.scenario))
-                cfg = {"scenario": self.mapping, "node": opts}
+                cfg = {"scenario": self.resolved, "node": opts}
             f = pdir / f"{node}.yaml"
             f.write_text(yaml.safe_dump(params_file(node, cfg), sort_keys=False))
             files[node] = f

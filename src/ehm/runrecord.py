@@ -93,16 +93,19 @@ def run_record(name: str, mapping: Mapping[str, Any]) -> dict:
 
     Raises ehm.config.ConfigError if the mapping is not a valid scenario."""
     from ehm.sim.build import plant_mapping
-    from ehm.sim.scenario import deep_merge, resolve_path, scenario_from_mapping
+    from ehm.sim.scenario import deep_merge, scenario_from_mapping, unresolved
 
     sc = scenario_from_mapping(mapping)
     resolved: dict[str, Any] = {"plant": plant_mapping(sc.plant)}
-    if sc.plant.hydraulics:
-        data = load_yaml(resolve_path(sc.plant.hydraulics))
+    if sc.plant.hydraulics or sc.plant.hydraulics_data:
+        data = sc.plant.hydraulics_mapping()
         resolved["hydraulics"] = deep_merge(data.get("hydraulics", data), sc.plant.overrides)
     resolved["controller"] = sc.controller.params()
-    resolved["files"] = {key: load_yaml(path) for key, path in _files_of(mapping).items()}
-    return {"format": FORMAT, "run": str(name), "scenario": dict(mapping), "resolved": resolved,
+    # a resolved scenario (ehm.sim.scenario.resolve_scenario) carries its files: nothing is read from disk
+    inline = {str(sc.plant.machine): sc.plant.machine_data, str(sc.plant.hydraulics): sc.plant.hydraulics_data,
+              str(sc.controller.params_path): sc.controller.params_data}
+    resolved["files"] = {key: inline.get(key) or load_yaml(path) for key, path in _files_of(mapping).items()}
+    return {"format": FORMAT, "run": str(name), "scenario": unresolved(mapping), "resolved": resolved,
             "software": software_version(),
             "recorded_at": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")}
 

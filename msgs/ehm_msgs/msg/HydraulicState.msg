@@ -9,3 +9,4 @@ float64 supply_pressure      # [Pa] (pump pressure for a load-sensing circuit)
 float64 pump_flow            # [m^3/s]
 float64 load_sensing_pressure  # [Pa]
 float64 tipping_moment       # static tipping moment about the front axle [N m] (0 where not modelled)
+float64 tank_pressure        # [Pa] (return line; the controllers' nominal models read it from here)

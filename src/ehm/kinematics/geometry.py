@@ -381,10 +381,17 @@ def load_arm(path: typing.Union[str, Path]) -> ArmDescription:
     """
     from ehm import config  # local import: ehm.config is light, but keep geometry import-order free
 
-    data = config.load_yaml(path)
+    return arm_from_mapping(config.load_yaml(path), path)
+
+
+def arm_from_mapping(data, where="the machine data") -> ArmDescription:
+    """An :class:`ArmDescription` from a machine file's content (sections ``geometry``, ``inertia``,
+    ``machine``); ``where`` names it in errors. ConfigError as :func:`load_arm`."""
+    from ehm import config
+
     parts = {}
     for section, cls in (("geometry", ArmGeometry), ("inertia", ArmInertia), ("machine", MachineBody)):
         if section not in data:
-            raise config.ConfigError(section, f"missing section in {path}")
+            raise config.ConfigError(section, f"missing section in {where}")
         parts[section] = config.from_mapping(cls, data[section], section)
     return ArmDescription(**parts)

@@ -83,11 +83,12 @@ def hydraulics_msg(ns: int, names: Sequence[str], meas: CylinderMeasurement, tip
                         head_flow=meas.head_flow.tolist(), rod_flow=meas.rod_flow.tolist(),
                         supply_pressure=float(meas.supply_pressure), pump_flow=float(meas.pump_flow),
                         load_sensing_pressure=float(meas.load_sensing_pressure),
-                        tipping_moment=float(tipping_moment))
+                        tipping_moment=float(tipping_moment), tank_pressure=float(meas.tank_pressure))
 
 
 def measurement_from_msgs(names: Sequence[str], js, hs, tank_pressure: float = 0.0) -> CylinderMeasurement:
-    """CylinderMeasurement from a JointState and a HydraulicState (validated; ValueError if bad)."""
+    """CylinderMeasurement from a JointState and a HydraulicState (validated; ValueError if bad). The tank
+    pressure [Pa] is the HydraulicState's; ``tank_pressure`` only where there is none (``hs`` None)."""
     n = len(names)
     idx = reorder(js.name, names, "cylinder_states")
     pos = finite_array(js.position, n, "cylinder_states.position")[idx]
@@ -102,7 +103,7 @@ def measurement_from_msgs(names: Sequence[str], js, hs, tank_pressure: float = 0
         rod_pressure=finite_array(hs.rod_pressure, n, "hydraulics.rod_pressure")[hidx],
         head_flow=np.asarray(hs.head_flow, dtype=float)[hidx] if len(hs.head_flow) == n else np.zeros(n),
         rod_flow=np.asarray(hs.rod_flow, dtype=float)[hidx] if len(hs.rod_flow) == n else np.zeros(n),
-        supply_pressure=float(hs.supply_pressure), tank_pressure=tank_pressure,
+        supply_pressure=float(hs.supply_pressure), tank_pressure=float(hs.tank_pressure),
         pump_flow=float(hs.pump_flow), load_sensing_pressure=float(hs.load_sensing_pressure))
 
 

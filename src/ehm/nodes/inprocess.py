@@ -12,7 +12,7 @@ from typing import Any, Mapping, Optional
 
 from ehm.nodes.common import make_executor, parameter_overrides
 from ehm.sim.schedule import wait_for_conditions
-from ehm.sim.scenario import scenario_from_mapping
+from ehm.sim.scenario import resolve_scenario, scenario_from_mapping
 
 
 def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, context=None,
@@ -26,6 +26,7 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     from ehm.nodes.planner import PlannerNode
     from ehm.nodes.recorder import RecorderNode
 
+    mapping = resolve_scenario(mapping)   # the nodes receive the run with its files inline
     extra = dict(node_options or {})
     common = dict(extra.get("all", {}))
     nodes = {}

@@ -1,71 +1,52 @@
 """Planner node: /ehm/setpoints (20 Hz) → /ehm/planned (100 Hz), the nonlinear-filter planner with the
 bounds from the scenario's ``planner`` section; each CylinderTrajectory carries the bounds in force.
 
-Activation without a jump: the planner is reset from the first measured state (/ehm/cylinder_states).
-Setpoints with NaN/inf, a wrong length or unknown/missing names are rejected with a logged error; the
-last valid target stays. /ehm/estop true → the planner is frozen at the measured state (at rest) and
-publishes that; after the release it plans from there to the next setpoint. Lockstep: planner tick k is processed when the state stamped t_k and, on
-command ticks, the setpoint stamped t_k have arrived (a setpoint missing for ``node.lockstep_timeout``
-wall seconds → the last target is kept).
+Activation without a jump: the planner is reset from the first measured state. Setpoints with NaN/inf, a
+wrong length or unknown/missing names are rejected with a logged error; the last valid target stays.
+/ehm/estop true → the planner is frozen at the measured state (at rest) and publishes that; after the
+release it plans from there to the next setpoint. Lockstep: planner tick k is processed when the state
+stamped t_k and, on command ticks, the setpoint stamped t_k have arrived (the schedule's planner layer); a
+setpoint missing for ``node.lockstep_timeout`` wall seconds → the last target is kept. The cylinders' areas
+and strokes come from the resolved scenario (no plant is built here).
 """
 
 from __future__ import annotations
 
 import sys
 
-import numpy as np
-from rclpy.node import Node
-
-from ehm.command import Setpoint
-from ehm.nodes.common import (TOPICS, control_publisher, control_subscription, finite_array, measurement_from_msgs, node_config,
-                              node_kwargs, planned_msg, qos, reorder, run_node, time_to_ns)
-from ehm.nodes.graph import node_setup
-from ehm.nodes.lockstep import TickInputs
+from ehm.nodes.adapter import LayerNode
+from ehm.nodes.convert import measurement_from_msgs, planned_msg
+from ehm.nodes.process import run_node
+from ehm.nodes.wiring import setpoint_from_msg
 from ehm.sim import build
-from ehm.sim.layers import PlanningLayer, tick_time
+from ehm.sim.layers import PlanningLayer
 
 
-class PlannerNode(Node):
+class PlannerNode(LayerNode):
+    layer_name = "planner"
+
     def __init__(self, **kwargs):
-        super().__init__("planner", **node_kwargs(**kwargs))
-        self.setup = node_setup(node_config(self))
-        sc = self.setup.scenario
-        self.executor_kind = self.setup.options.executor
-        self.names = tuple(sc.names)
+        super().__init__(**kwargs)
+        sc = self.scenario
         with build.section("plant"):
-            plant = build.build_plant(sc.plant)   # for the cylinders' areas and strokes only
-        head, rod = build.cylinder_areas(plant)
+            geometry = build.cylinder_geometry(sc.plant)
+        head, rod, stroke = build.geometry_arrays(geometry)
         with build.section("planner"):
             self.layer = PlanningLayer(build.build_planner(sc, head, rod), self.names, sc.command.reference_hold,
-                                       1.0 / sc.rates.command, build.strokes(plant))
-        from ehm_msgs.msg import CylinderTrajectory
-        from sensor_msgs.msg import JointState
-
-        self.pub = control_publisher(self, CylinderTrajectory, TOPICS["planned"], self.setup.options)
-        #: where the measured states come from: in lockstep only planner ticks' states are used, and the
-        #: actuation node publishes just those on a topic of their own
-        self.state_topic = TOPICS["planner_rate_states"] if self.setup.lockstep else TOPICS["cylinder_states"]
-        control_subscription(self, JointState, self.state_topic, self._on_state, self.setup.options)
-        self.create_subscription(JointState, TOPICS["setpoints"], self._on_setpoint, qos())
-        from std_msgs.msg import Bool
-
-        self.estop = False
-        self._latest_state = None
-        self.create_subscription(Bool, TOPICS["estop"], self._on_estop, qos(10))
-        self.inputs = TickInputs()
-        self.k = 0
+                                       1.0 / sc.rates.command, stroke)
+        self.pub = self.publisher("planned")
+        self.state_topic = self.subscribe_input("state", on_value=self._first_state)
+        self.subscribe_input("setpoint", lambda m: setpoint_from_msg(self.names, m),
+                             "rejected setpoint (last valid target kept)")
         self.initialised = False
-        self.finished = False
-        self._latest_sp = None
-        self.errors = 0
-        if self.setup.lockstep:
-            self.create_timer(0.02, self._watch)
-        else:
+        self.start_watchdog()
+        if not self.lockstep:
             self.create_timer(1.0 / sc.rates.planner, self._realtime_tick)
         self.get_logger().info(f"planner for {self.names} at {sc.rates.planner:g} Hz")
 
-    def _on_estop(self, msg):
-        self.estop = bool(msg.data)
+    @property
+    def finished(self) -> bool:
+        return self.ticker is not None and self.ticker.finished
 
     def _set_setpoint(self, t: float, sp) -> None:
         clipped = self.layer.set_setpoint(t, sp)
@@ -83,41 +64,6 @@ class PlannerNode(Node):
                                         throttle_duration_sec=1.0)
         return self.layer.tick(t)
 
-    def _k(self, msg) -> int:
-        return time_to_ns(msg.header.stamp) // self.setup.period_ns
-
-    def _parse_setpoint(self, msg) -> Setpoint | None:
-        try:
-            idx = reorder(msg.name, self.names, "setpoints")
-            x = finite_array(msg.position, len(self.names), "setpoints.position")[idx]
-            v = (finite_array(msg.velocity, len(self.names), "setpoints.velocity")[idx]
-                 if len(msg.velocity) else np.zeros(len(self.names)))
-            return Setpoint(self.names, x, v)
-        except ValueError as exc:
-            self.errors += 1
-            self.get_logger().error(f"rejected setpoint (last valid target kept): {exc}",
-                                    throttle_duration_sec=1.0)
-            return None
-
-    def _on_state(self, msg):
-        if self.setup.lockstep:
-            k = self._k(msg)
-            if self.setup.schedule.is_planner_tick(k):
-                self.inputs.put("state", k, msg)
-                self._try()
-        else:
-            self._latest_state = msg
-            if not self.initialised:
-                self._initialise(msg)
-
-    def _on_setpoint(self, msg):
-        sp = self._parse_setpoint(msg)
-        if self.setup.lockstep:
-            self.inputs.put("setpoint", self._k(msg), sp)   # None = rejected: keep the last target
-            self._try()
-        elif sp is not None:
-            self._latest_sp = sp
-
     def _initialise(self, js) -> bool:
         try:
             meas = measurement_from_msgs(self.names, js, None)
@@ -128,53 +74,28 @@ class PlannerNode(Node):
         self.initialised = True
         return True
 
-    # -- lockstep ---------------------------------------------------------------------------------------
-    def _needs(self, k):
-        return ["state", "setpoint"] if self.setup.schedule.is_command_tick(k) else ["state"]
+    def _first_state(self, js, _msg) -> None:
+        if not self.initialised:
+            self._initialise(js)
 
-    def _try(self, force: bool = False):
-        while not self.finished:
-            k = self.k
-            missing = self.inputs.missing(k, self._needs(k))
-            if missing and not (force and missing == ["setpoint"]):
-                return
-            t = tick_time(k, self.setup.period_ns)
-            if not self.initialised and not self._initialise(self.inputs.get("state", k)):
-                # no valid measured state to start from: publish nothing for this tick, retry on the next
-                self.inputs.drop_before(k + 1)
-                self.k += self.setup.schedule.planner_every
-                self.inputs.start_wait()
-                continue
-            sp = self.inputs.get("setpoint", k)
-            if sp is not None:
-                self._set_setpoint(t, sp)
-            self.pub.publish(planned_msg(k * self.setup.period_ns, self.names,
-                                         self._plan(t, self.inputs.get("state", k))))
-            self.inputs.drop_before(k + 1)
-            self.k += self.setup.schedule.planner_every
-            self.inputs.start_wait()
-            force = False
-            if self.k >= self.setup.n_ticks:
-                self.finished = True
+    def act(self, k: int, inputs: dict) -> None:
+        """Lockstep planner tick k (no valid state to start from yet: nothing published, retried on the next)."""
+        t = self.schedule.time(k)
+        if not self.initialised and not self._initialise(inputs["state"]):
+            return
+        if inputs.get("setpoint") is not None:
+            self._set_setpoint(t, inputs["setpoint"])
+        self.pub.publish(planned_msg(self.stamp(k), self.names, self._plan(t, inputs["state"])))
 
-    def _watch(self):
-        if self.inputs.waiting_since() > self.setup.options.lockstep_timeout and self.inputs.has("state", self.k):
-            self.get_logger().error(f"no setpoint for tick {self.k}: keeping the last target (command node "
-                                    "presumed dead, not waiting for it again until it is back)",
-                                    throttle_duration_sec=1.0)
-            self.inputs.dead.add("setpoint")
-            self._try(force=True)
-
-    # -- realtime ---------------------------------------------------------------------------------------
     def _realtime_tick(self):
         if not self.initialised:
             return
         ns = self.get_clock().now().nanoseconds
         t = ns / 1e9
-        if self._latest_sp is not None:
-            self._set_setpoint(t, self._latest_sp)
-            self._latest_sp = None
-        self.pub.publish(planned_msg(ns, self.names, self._plan(t, self._latest_state)))
+        sp = self.latest.pop("setpoint", None)
+        if sp is not None:
+            self._set_setpoint(t, sp)
+        self.pub.publish(planned_msg(ns, self.names, self._plan(t, self.latest.get("state"))))
 
 
 def main(argv=None) -> int:

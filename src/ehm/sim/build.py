@@ -9,8 +9,8 @@ import contextlib
 
 import numpy as np
 
-from ehm.config import ConfigError, from_mapping, load_yaml
-from ehm.sim.scenario import PlantConfig, Scenario, deep_merge, resolve_path
+from ehm.config import ConfigError, from_mapping
+from ehm.sim.scenario import PlantConfig, Scenario, deep_merge
 
 
 @contextlib.contextmanager
@@ -28,7 +28,7 @@ def section(key: str):
 
 def plant_mapping(cfg: PlantConfig) -> dict:
     """The plant's 'true' parameter mapping: its machine file's ``plant`` section + overrides."""
-    data = load_yaml(resolve_path(cfg.machine))
+    data = cfg.machine_mapping()
     return deep_merge(data.get("plant", data), cfg.overrides)
 
 
@@ -39,10 +39,10 @@ def build_force_profile(cfg: PlantConfig):
 
 
 def build_arm_dynamics(cfg: PlantConfig):
-    from ehm.kinematics import load_arm
+    from ehm.kinematics.geometry import arm_from_mapping
     from ehm.plant.arm_dynamics import WorkingArmDynamics
 
-    return WorkingArmDynamics(load_arm(resolve_path(cfg.machine)))
+    return WorkingArmDynamics(arm_from_mapping(cfg.machine_mapping(), cfg.machine))
 
 
 def command_takes_every_state(cfg: PlantConfig) -> bool:
@@ -63,9 +63,11 @@ def build_kinematics(cfg: PlantConfig):
     if cfg.kind != "arm":
         return None
     from ehm.kinematics import ArmGeometry, ArmKinematics
-    from ehm.config import load
 
-    return ArmKinematics(load(ArmGeometry, resolve_path(cfg.machine), section="geometry"))
+    data = cfg.machine_mapping()
+    if "geometry" not in data:
+        raise ConfigError("geometry", f"missing section in {cfg.machine}")
+    return ArmKinematics(from_mapping(ArmGeometry, data["geometry"], "geometry"))
 
 
 def build_plant(cfg: PlantConfig):
@@ -80,9 +82,7 @@ def build_plant(cfg: PlantConfig):
         from ehm.plant.arm_plant import WorkingArmPlant
         from ehm.plant.load_sensing import LoadSensingParams
 
-        if not cfg.hydraulics:
-            raise ConfigError("plant.hydraulics", "the arm needs a hydraulics file")
-        data = load_yaml(resolve_path(cfg.hydraulics))
+        data = cfg.hydraulics_mapping()
         hyd = from_mapping(LoadSensingParams, deep_merge(data.get("hydraulics", data), cfg.overrides),
                            "plant.hydraulics")
         plant = WorkingArmPlant(hyd, build_arm_dynamics(cfg), force_profile=fp, seed=cfg.seed)
@@ -112,6 +112,24 @@ def plant_cylinders(plant):
     if hasattr(plant, "dynamics"):
         return tuple(plant.dynamics.cylinders)
     return (plant.params.geometry,)
+
+
+def cylinder_geometry(cfg: PlantConfig) -> tuple:
+    """CylinderGeometry of each cylinder (signal order) from the plant's machine data, without building
+    the plant (the planner needs the areas and strokes only)."""
+    if cfg.kind == "cylinder":
+        from ehm.plant import CylinderPlantParams
+
+        return (from_mapping(CylinderPlantParams, plant_mapping(cfg), "plant").geometry,)
+    from ehm.kinematics.geometry import arm_from_mapping
+
+    return tuple(arm_from_mapping(cfg.machine_mapping(), cfg.machine).geometry.cylinders)
+
+
+def geometry_arrays(cylinders) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(head areas [m²], rod areas [m²], strokes [m]) of CylinderGeometry objects."""
+    return (np.array([c.head_area for c in cylinders]), np.array([c.rod_area for c in cylinders]),
+            np.array([c.stroke for c in cylinders]))
 
 
 def strokes(plant) -> np.ndarray:

@@ -26,6 +26,11 @@ and from which the offline loop (:mod:`ehm.sim.loop`) builds the same core objec
 
 ``variants`` name runs that differ from the base by a deep-merged patch (C1 vs C2 ...); a scenario
 without variants is a single run named after the scenario.
+
+Self-contained runs: :func:`resolve_scenario` puts the content of every file a run names into the mapping
+(``plant.machine_data``, ``plant.hydraulics_data``, ``controller.params_data``: the whole files, as
+loaded); a resolved mapping needs no ``config/`` checkout, and it is what the nodes receive. Where those
+keys are set, the files are not read.
 """
 
 from __future__ import annotations
@@ -104,6 +109,21 @@ class PlantConfig:
     initial_position: tuple[float, ...] = ()
     initial_pose: tuple[float, ...] = ()
     seed: int = 0
+    #: the machine / hydraulics file's content (set by :func:`resolve_scenario`; empty: read the file)
+    machine_data: dict[str, Any] = field(default_factory=dict)
+    hydraulics_data: dict[str, Any] = field(default_factory=dict)
+
+    def machine_mapping(self) -> dict:
+        """The machine file's content (inline if resolved)."""
+        return self.machine_data or load_yaml(resolve_path(self.machine))
+
+    def hydraulics_mapping(self) -> dict:
+        """The hydraulics file's content (inline if resolved); ConfigError if the plant has none."""
+        if self.hydraulics_data:
+            return self.hydraulics_data
+        if not self.hydraulics:
+            raise ConfigError("plant.hydraulics", "the arm needs a hydraulics file")
+        return load_yaml(resolve_path(self.hydraulics))
 
     def validate(self):
         if bool(self.initial_position) == bool(self.initial_pose):
@@ -145,17 +165,23 @@ class ControllerConfig:
     kind: Literal["arc", "drc", "lightweight", "open_loop", "pid"]
     params_file: Optional[str] = None
     overrides: dict[str, Any] = field(default_factory=dict)
+    #: the params file's content (set by :func:`resolve_scenario`; empty: read the file)
+    params_data: dict[str, Any] = field(default_factory=dict)
 
     @property
     def section(self) -> str:
         """Section of the params file holding this controller's parameters ("drc" reads "arc")."""
         return "arc" if self.kind == "drc" else self.kind
 
+    @property
+    def params_path(self) -> str:
+        return self.params_file or f"config/control/{self.section}.yaml"
+
     def params(self) -> dict:
         """The controller's parameter mapping: the ``<section>`` of its params file (default
         ``config/control/<section>.yaml``) deep-merged with the overrides."""
-        path = resolve_path(self.params_file or f"config/control/{self.section}.yaml")
-        data = load_yaml(path)
+        path = self.params_path
+        data = self.params_data or load_yaml(resolve_path(path))
         if self.section not in data:
             raise ConfigError("controller.params_file", f"{path} has no section '{self.section}'")
         return deep_merge(data[self.section], self.overrides)
@@ -201,6 +227,33 @@ def expand_variants(data: Mapping[str, Any]) -> dict[str, dict]:
     if not variants:
         return {str(base.get("name", "run")): base}
     return {str(k): deep_merge(base, v or {}) for k, v in variants.items()}
+
+
+def resolve_scenario(data: Mapping[str, Any]) -> dict:
+    """The run mapping ``data`` with the content of every file it names inline (see the module docstring):
+    validated first (ConfigError naming the key); idempotent."""
+    sc = scenario_from_mapping(data)
+    out = copy.deepcopy(dict(data))
+    plant = out.setdefault("plant", {})
+    plant["machine_data"] = sc.plant.machine_mapping()
+    if sc.plant.hydraulics or sc.plant.hydraulics_data:
+        plant["hydraulics_data"] = sc.plant.hydraulics_mapping()
+    ctrl = out.setdefault("controller", {})
+    ctrl["params_data"] = sc.controller.params_data or load_yaml(resolve_path(sc.controller.params_path))
+    return out
+
+
+#: the keys :func:`resolve_scenario` adds (section, key)
+RESOLVED_KEYS = (("plant", "machine_data"), ("plant", "hydraulics_data"), ("controller", "params_data"))
+
+
+def unresolved(data: Mapping[str, Any]) -> dict:
+    """``data`` without the inline file contents of :func:`resolve_scenario` (the scenario as written)."""
+    out = copy.deepcopy(dict(data))
+    for section, key in RESOLVED_KEYS:
+        if isinstance(out.get(section), dict):
+            out[section].pop(key, None)
+    return out
 
 
 def load_runs(path: str | Path) -> dict[str, Scenario]:

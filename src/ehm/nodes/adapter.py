@@ -1,0 +1,200 @@
+"""The one generic node adapter: runs a layer of the declared schedule (:mod:`ehm.sim.schedule`) inside an
+rclpy node, with the topics of the port table (:mod:`ehm.nodes.wiring`).
+
+A layer node subclasses :class:`LayerNode` with ``layer`` = its schedule key and implements ``act(k,
+inputs)`` (lockstep: the inputs of tick k, complete or declared dead, see :class:`ehm.sim.ticking.LayerTicker`)
+and, for real time, what it does with the latest values. The adapter builds the node's parameters, the
+e-stop subscription, the input subscriptions (stamp → tick, converter, a rejected message logged and
+counted in ``errors``), the ticker and its watchdog timer, and the publishers with the port's QoS.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Iterable
+
+from rclpy.node import Node
+
+from ehm.nodes.graph import node_setup
+from ehm.nodes.params import node_config, node_kwargs
+from ehm.nodes.qos import control_publisher, control_subscription, decimated_subscription, qos
+from ehm.nodes.topics import TOPICS
+from ehm.nodes.wiring import MESSAGES, QOS_CLASS
+from ehm.sim.ticking import LayerTicker
+
+#: Wall period [s] of the lockstep watchdog (declares overdue inputs dead after node.lockstep_timeout).
+WATCH_PERIOD = 0.02
+#: Sentinel of a rejected message: the converter failed, nothing is filed.
+REJECTED = object()
+
+
+class LayerNode(Node):
+    """Base of the layer nodes: parameters, e-stop, inputs by the schedule, publishers by the port table."""
+
+    layer_name = ""
+
+    def __init__(self, **kwargs):
+        super().__init__(self.layer_name, **node_kwargs(**kwargs))
+        self.setup = node_setup(node_config(self))
+        self.scenario = self.setup.scenario
+        self.schedule = self.setup.schedule
+        self.spec = self.schedule[self.layer_name]
+        self.lockstep = self.setup.lockstep
+        self.options = self.setup.options
+        self.executor_kind = self.options.executor
+        self.names = tuple(self.scenario.names)
+        self.errors = 0
+        self.estop = False
+        self.subscribe("estop", self._on_estop)
+        self.ticker = LayerTicker(self.spec, self.setup.n_ticks, self.options.lockstep_timeout, self.act,
+                                  self.on_dead) if self.lockstep else None
+        #: realtime: the latest accepted value of every input
+        self.latest: dict[str, Any] = {}
+
+    # -- ports ------------------------------------------------------------------------------------------
+    def publisher(self, port: str):
+        cls = QOS_CLASS.get(port)
+        if cls == "control":
+            return control_publisher(self, MESSAGES[port], TOPICS[port], self.options)
+        return self.create_publisher(MESSAGES[port], TOPICS[port], self._qos(cls))
+
+    def subscribe(self, port: str, callback: Callable, accept: Callable[[int], bool] | None = None):
+        """Subscribe ``callback(msg)`` to a port; with ``accept(stamp_ns)`` only those messages are
+        deserialised (the others cost a raw callback)."""
+        cls = QOS_CLASS.get(port)
+        if accept is not None:
+            return decimated_subscription(self, MESSAGES[port], TOPICS[port], callback, self.options, accept)
+        if cls == "control":
+            return control_subscription(self, MESSAGES[port], TOPICS[port], callback, self.options)
+        return self.create_subscription(MESSAGES[port], TOPICS[port], callback, self._qos(cls))
+
+    def _qos(self, cls):
+        if cls == "fast":
+            return qos(best_effort=self.options.best_effort)
+        return qos(10) if cls == "operator" else qos()
+
+    def input_topic(self, name: str) -> str:
+        return TOPICS[self.spec.input(name).topic_key(self.lockstep)]
+
+    def subscribe_input(self, name: str, convert: Callable | None = None, what: str = "",
+                        on_value: Callable[[Any, Any], None] | None = None, decimate: bool = False) -> str:
+        """Subscribe input ``name`` of the layer; returns its topic. ``convert(msg)`` raising ValueError
+        rejects the message (logged "<what>: …", counted in ``errors``; see :meth:`_file`).
+        Lockstep: filed by the tick of its stamp (``decimate``: only messages of ticks that need it are
+        deserialised); real time: kept as the latest value and handed to ``on_value(value, msg)``."""
+        spec = self.spec.input(name)
+        port = spec.topic_key(self.lockstep)
+
+        def callback(msg):
+            value = msg
+            if convert is not None:
+                try:
+                    value = convert(msg)
+                except ValueError as exc:
+                    self.errors += 1
+                    self.get_logger().error(f"{what}: {exc}", throttle_duration_sec=1.0)
+                    value = REJECTED
+            if self.lockstep:
+                self._file(name, self.schedule.tick_of(_stamp_ns(msg)), value)
+            elif value is not REJECTED:
+                self.latest[name] = value
+                if on_value is not None:
+                    on_value(value, msg)
+
+        accept = None
+        if decimate and self.lockstep:
+            accept = lambda ns: spec.needed_at(self.schedule.tick_of(ns))  # noqa: E731
+        self.subscribe(port, callback, accept)
+        return TOPICS[port]
+
+    def _file(self, name: str, k: int, value) -> None:
+        """Lockstep: file an input. A rejected value marks the tick only for inputs that may die (the tick
+        then goes on with the fallback at once); a rejected value of an input that cannot die is filed as
+        None (``act`` sees it and skips what needs it)."""
+        if value is REJECTED:
+            if self.reject_marks_tick(name):
+                self.ticker.put(name, k, None)
+            return
+        self.ticker.put(name, k, value)
+
+    def reject_marks_tick(self, name: str) -> bool:
+        """Whether a rejected message of input ``name`` still marks its tick (filed as None) rather than
+        leaving the tick to wait for a valid one or the timeout."""
+        return True
+
+    def start_watchdog(self) -> None:
+        if self.lockstep:
+            self.create_timer(WATCH_PERIOD, self.ticker.watch)
+
+    # -- behaviour of the layer -------------------------------------------------------------------------
+    def act(self, k: int, inputs: dict) -> None:  # pragma: no cover - every layer node overrides it
+        raise NotImplementedError
+
+    def on_dead(self, k: int, name: str) -> None:
+        """Log that input ``name`` was declared dead on tick ``k``, with the spec's fallback."""
+        src = {"setpoint": "command node", "plan": "planner", "command": "controller"}.get(name, "upstream node")
+        self.get_logger().error(f"no {name} for tick {k} within {self.options.lockstep_timeout} s: {src} "
+                                f"presumed dead, not waiting for it again until it is back "
+                                f"({self.spec.input(name).fallback})", throttle_duration_sec=1.0)
+
+    def _on_estop(self, msg) -> None:
+        self.estop = bool(msg.data)
+
+    def stamp(self, k: int) -> int:
+        """Stamp [ns] of what this node publishes for tick k: t_k in lockstep, the clock in real time."""
+        return k * self.setup.period_ns if self.lockstep else self.get_clock().now().nanoseconds
+
+
+class StartGate:
+    """Lockstep start-up and end of the node that owns time (actuation): ``start()`` is called once every
+    ``node.wait_for`` condition ("topic:count" subscribers, derived from the schedule) has held for
+    ``node.settle_time``; after ``node.startup_timeout`` without that the node fails (exit code 3)."""
+
+    #: Longest wait [s] at the end of a run for the subscribers to acknowledge the last messages.
+    END_ACK_TIMEOUT = 2.0
+
+    def __init__(self, node: LayerNode, start: Callable[[], None]):
+        self.node, self.start = node, start
+        self.started = False
+        self._t0, self._t_ready = time.monotonic(), None
+
+    def _ready(self) -> bool:
+        for w in self.node.options.wait_for:
+            topic, _, count = w.rpartition(":")
+            if self.node.count_subscribers(topic) < int(count):
+                return False
+        return True
+
+    def poll(self) -> bool:
+        """True once started (the call that starts returns False: nothing else to do on it)."""
+        if self.started:
+            return True
+        node, now = self.node, time.monotonic()
+        if self._ready():
+            if self._t_ready is None:
+                self._t_ready = now
+            elif now - self._t_ready >= node.options.settle_time:
+                self.started = True
+                node.get_logger().info("graph ready: lockstep starts")
+                self.start()
+                node.ticker.inputs.start_wait()   # a controller silent from the start is overdue too
+        elif now - self._t0 > node.options.startup_timeout:
+            node.get_logger().fatal(f"graph not ready after {node.options.startup_timeout} s "
+                                    f"(wait_for {list(node.options.wait_for)})")
+            node.exit_code = 3
+            node.done = True
+        return False
+
+    def end(self, publishers: Iterable) -> None:
+        """After the last tick: wait (bounded) until every subscriber, the recorder in particular, has
+        acknowledged what was published, then let the process end."""
+        from rclpy.duration import Duration
+
+        for pub in publishers:
+            getattr(pub, "_pub", pub).wait_for_all_acked(Duration(seconds=self.END_ACK_TIMEOUT))
+        self.node.done = True
+
+
+def _stamp_ns(msg) -> int:
+    s = msg.header.stamp
+    return int(s.sec) * 1_000_000_000 + int(s.nanosec)
