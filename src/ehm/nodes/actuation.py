@@ -1,16 +1,11 @@
-"""Actuation node: owns the simulated plant; /ehm/valve_commands in; /ehm/cylinder_states, /ehm/hydraulics,
-/ehm/cylinder_states/planner_rate (the states of planner ticks only), in lockstep
-/ehm/cylinder_states/batch (the states since the previous planner tick) and /clock out.
-
-Lockstep (scenario mode ``sim``): the node owns time. It waits until the graph is up (``node.wait_for``,
-derived from the schedule by the runner), then publishes the state of tick k and /clock, and advances the
-plant to k+1 when the controller's command stamped t_k has arrived. A command missing for longer than
-``node.lockstep_timeout`` (wall, e.g. a dead controller) is replaced by a neutral valve command (logged):
-the machine goes to its safe state and the run goes on. After the last tick it exits. Realtime (mode
-``realtime``): a wall-clock timer at the control rate steps the plant with the latest valid command; a
-command older than ``node.input_timeout`` [s] → valves neutral. Bad commands (wrong names/length, NaN/inf,
-wrong mode) are rejected with a logged error and count as no command. /ehm/estop true → valves neutral
-from the next control period on, whatever the controller sends, until false.
+"""Actuation node: owns the simulated plant; /ehm/valve_commands in; the measured states out
+(:class:`ehm.nodes.adapter.MeasurementPublisher`: /ehm/cylinder_states, /ehm/hydraulics, the planner-rate
+states, in lockstep the state batches and /clock). Lockstep: the node owns time; once the graph is up
+(``node.wait_for``, from the schedule) it publishes the state of tick k and advances the plant to k+1 when
+the command stamped t_k has arrived; a command missing for ``node.lockstep_timeout`` (wall: a dead
+controller) → neutral valves, the run goes on. Realtime: a wall-clock timer steps the plant with the latest
+valid command; one older than ``node.input_timeout`` [s] → neutral. Bad commands (names, length, NaN/inf,
+mode) are rejected with a logged error and count as none. /ehm/estop → neutral from the next period on.
 """
 
 from __future__ import annotations
@@ -19,18 +14,15 @@ import sys
 import time
 
 import numpy as np
-from rosgraph_msgs.msg import Clock
 
 from ehm.nodes import PROGRESS_PREFIX
-from ehm.nodes.adapter import LayerNode, StartGate
-from ehm.nodes.convert import StateBatch, hydraulics_msg, ns_to_time, state_msg
+from ehm.nodes.adapter import LayerNode, MeasurementPublisher, StartGate
 from ehm.nodes.process import run_node
 from ehm.nodes.wiring import valve_from_msg
 from ehm.sim import build
 from ehm.sim.ticking import catch_up
 
-#: Sim time [s] between two progress lines (the runner's progress display and fault-injection hooks read
-#: them, so they also set how precisely a hook can act at a given sim time).
+#: Sim time [s] between two progress lines (read by the runner's display and fault-injection hooks).
 PROGRESS_PERIOD = 0.1
 #: Ticks advanced per watchdog call (every 20 ms wall) once the controller is presumed dead (lockstep).
 DEAD_BATCH = 10
@@ -45,13 +37,11 @@ class ActuationNode(LayerNode):
         super().__init__(**kwargs)
         with build.section("plant"):
             self.plant = build.build_plant(self.scenario.plant)
-        self.head_area, self.rod_area = build.cylinder_areas(self.plant)
         self.mode, self.neutral = self.plant.command_mode, np.zeros(len(self.names))
         self.dt, self.k = self.setup.period_ns / 1e9, 0
-        self.pubs = {p: self.publisher(p) for p in self.spec.outputs if self.lockstep or p != "state_batches"}
-        self._batch = StateBatch(self.names)
+        self.out = MeasurementPublisher(self, *build.cylinder_areas(self.plant))
         self.subscribe_input("command", lambda m: valve_from_msg(self.names, self.mode, m), "rejected valve command",
-                             on_value=self._realtime_command)
+                             on_value=lambda cmd, _msg: setattr(self, "_last_cmd", (cmd, time.monotonic())))
         self.done = self.finished = False
         self.exit_code, self._last_cmd, self._t0_wall = 0, None, None   # realtime: (command, wall time), start
         self._progress_every = max(1, int(round(PROGRESS_PERIOD / self.dt)))
@@ -64,25 +54,11 @@ class ActuationNode(LayerNode):
         self.get_logger().info(f"actuation: {self.scenario.plant.kind} plant {self.names}, mode {self.scenario.mode}, "
                                f"{self.setup.n_ticks} ticks of {self.dt * 1e3:.3g} ms")
 
-    @property
-    def _errors(self) -> int:
-        return self.errors
+    _errors = property(lambda self: self.errors)   # rejected commands (the name the tests know)
 
     def _publish_state(self) -> None:
-        ns, meas = self.stamp(self.k), self.plant.measure()
-        js = state_msg(ns, self.names, meas, self.head_area, self.rod_area)
-        self.pubs["cylinder_states"].publish(js)   # the controller waits for the state (ARC also for the hydraulics)
         tip = self.plant.tipping_moment() if hasattr(self.plant, "tipping_moment") else 0.0
-        self.pubs["hydraulics"].publish(hydraulics_msg(ns, self.names, meas, tip))
-        planner_tick = self.schedule.is_planner_tick(self.k)
-        if planner_tick:
-            self.pubs["planner_rate_states"].publish(js)
-        if self.lockstep:
-            self.pubs["clock"].publish(Clock(clock=ns_to_time(ns)))
-            self._batch.add(ns, js)
-            if planner_tick or self.k >= self.setup.n_ticks:
-                self.pubs["state_batches"].publish(self._batch.message())
-                self._batch.clear()
+        self.out.publish(self.k, self.stamp(self.k), self.plant.measure(), tip)
 
     def _advance(self, command: np.ndarray) -> None:
         self.plant.step(self.neutral if self.estop else command, self.dt)   # e-stop: neutral whatever arrives
@@ -93,11 +69,10 @@ class ActuationNode(LayerNode):
         if self.k >= self.setup.n_ticks:
             self.get_logger().info(f"run complete at t = {self.k * self.dt:.3f} s")
             self.finished = True   # linger so that the last messages reach the recorder, then end
-            self._linger = self.create_timer(self.options.settle_time, lambda: self.gate.end(self.pubs.values()))
+            self._linger = self.create_timer(self.options.settle_time, lambda: self.gate.end(self.out.pubs.values()))
 
     def act(self, k: int, inputs: dict) -> None:
-        cmd = inputs["command"]
-        self._advance(self.neutral if cmd is None else cmd)
+        self._advance(self.neutral if inputs["command"] is None else inputs["command"])
 
     def _file(self, name: str, k: int, value) -> None:
         if not self.gate.started or self.finished:
@@ -134,9 +109,6 @@ class ActuationNode(LayerNode):
             self.k += 1
         if steps >= 1:
             self._advance(cmd)
-
-    def _realtime_command(self, cmd, _msg) -> None:
-        self._last_cmd = (cmd, time.monotonic())
 
 
 def main(argv=None) -> int:

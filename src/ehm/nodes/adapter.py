@@ -95,7 +95,7 @@ class LayerNode(Node):
                     self.get_logger().error(f"{what}: {exc}", throttle_duration_sec=1.0)
                     value = REJECTED
             if self.lockstep:
-                self._file(name, self.schedule.tick_of(_stamp_ns(msg)), value)
+                self._file(name, self.schedule.tick_of(stamp_ns_of(msg)), value)
             elif value is not REJECTED:
                 self.latest[name] = value
                 if on_value is not None:
@@ -143,6 +143,39 @@ class LayerNode(Node):
     def stamp(self, k: int) -> int:
         """Stamp [ns] of what this node publishes for tick k: t_k in lockstep, the clock in real time."""
         return k * self.setup.period_ns if self.lockstep else self.get_clock().now().nanoseconds
+
+
+class MeasurementPublisher:
+    """The measured states of the node that owns the plant, on the actuation layer's outputs of the schedule:
+    every tick /ehm/cylinder_states (first: the controller waits for it) and /ehm/hydraulics; on planner ticks
+    the planner-rate states; in lockstep /clock and the state batches (closed on planner ticks and after the
+    last tick), read by the nodes that need every state but not at once (the arm's command node)."""
+
+    def __init__(self, node: LayerNode, head_area, rod_area):
+        from ehm.nodes.convert import StateBatch
+
+        self.node, self.head_area, self.rod_area = node, head_area, rod_area
+        self.pubs = {p: node.publisher(p) for p in node.spec.outputs if node.lockstep or p != "state_batches"}
+        self.batch = StateBatch(node.names)
+
+    def publish(self, k: int, ns: int, meas, tipping_moment: float = 0.0) -> None:
+        from rosgraph_msgs.msg import Clock
+
+        from ehm.nodes.convert import hydraulics_msg, ns_to_time, state_msg
+
+        node = self.node
+        js = state_msg(ns, node.names, meas, self.head_area, self.rod_area)
+        self.pubs["cylinder_states"].publish(js)
+        self.pubs["hydraulics"].publish(hydraulics_msg(ns, node.names, meas, tipping_moment))
+        planner_tick = node.schedule.is_planner_tick(k)
+        if planner_tick:
+            self.pubs["planner_rate_states"].publish(js)
+        if node.lockstep:
+            self.pubs["clock"].publish(Clock(clock=ns_to_time(ns)))
+            self.batch.add(ns, js)
+            if planner_tick or k >= node.setup.n_ticks:
+                self.pubs["state_batches"].publish(self.batch.message())
+                self.batch.clear()
 
 
 class StartGate:
@@ -195,6 +228,7 @@ class StartGate:
         self.node.done = True
 
 
-def _stamp_ns(msg) -> int:
+def stamp_ns_of(msg) -> int:
+    """The header stamp of a message [ns]."""
     s = msg.header.stamp
     return int(s.sec) * 1_000_000_000 + int(s.nanosec)

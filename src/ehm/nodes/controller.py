@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import sys
 
-from ehm.nodes.adapter import LayerNode
+from ehm.nodes.adapter import LayerNode, stamp_ns_of
 from ehm.nodes.convert import controller_state_msg, measurement_from_msgs, planned_from_msg, valve_msg
 from ehm.nodes.process import run_node
 from ehm.signals import Reference
@@ -83,8 +83,7 @@ class ControllerNode(LayerNode):
 
     # -- realtime ---------------------------------------------------------------------------------------
     def _realtime_plan(self, sample, msg) -> None:
-        s = msg.header.stamp
-        self.layer.set_plan((int(s.sec) * 1_000_000_000 + int(s.nanosec)) / 1e9, sample)
+        self.layer.set_plan(stamp_ns_of(msg) / 1e9, sample)
 
     def _realtime_tick(self, js, _msg) -> None:
         ns = self.get_clock().now().nanoseconds

@@ -4,6 +4,8 @@ field for a message it must not trust)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from ehm_msgs.msg import ControllerState, CylinderStateBatch, CylinderTrajectory, HydraulicState, ValveCommand
 from geometry_msgs.msg import PoseStamped, TwistStamped
@@ -45,3 +47,11 @@ def valve_from_msg(names, mode: str, msg) -> np.ndarray:
         raise ValueError(f"mode '{msg.mode}' but the plant takes '{mode}'")
     idx = reorder(msg.name, names, "valve_commands")
     return finite_array(msg.command, len(names), "valve_commands.command")[idx]
+
+
+def twist_from_msg(msg) -> tuple[float, float, float]:
+    """(ẋ, ż [m/s], pitch rate [rad/s]) of a /ehm/cmd_vel TwistStamped (linear.x, linear.z, angular.y)."""
+    vals = (msg.twist.linear.x, msg.twist.linear.z, msg.twist.angular.y)
+    if not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"non-finite values {vals}")
+    return vals

@@ -70,6 +70,17 @@ class CommandLayer:
         if hasattr(self.source, "command"):   # teleop integrates from the measured pose again
             self.source.reset(meas.position)
 
+    def set_estop(self, t: float, meas: CylinderMeasurement, engaged: bool) -> str:
+        """Follow the e-stop state at time ``t`` [s]: pause on engagement, resume on release. Returns
+        'engaged' / 'released' on a transition, '' otherwise."""
+        if engaged and not self.paused:
+            self.pause(t, meas)
+            return "engaged"
+        if not engaged and self.paused:
+            self.resume(t, meas)
+            return "released"
+        return ""
+
     def source_time(self, t: float) -> float:
         """The source's own clock at run time ``t`` [s] (run time minus the time spent paused)."""
         return float(t) - self._offset
