@@ -1,6 +1,6 @@
 """Plain-data signals exchanged between the cores (no ROS import).
 
-They mirror the ROS messages of DESIGN.md so that nodes only copy fields, and the offline loop
+They mirror the ROS messages of docs/design.md so that nodes only copy fields, and the offline loop
 (``ehm.sim``) passes the very same objects between the same core classes. All arrays are float64
 numpy arrays with one entry per cylinder, SI units.
 """

@@ -1,7 +1,7 @@
 """Machine geometry shared by the kinematics (command layer) and the plant (actuation layer).
 
 All lengths in metres. A cylinder's *position* x is its rod extension from fully retracted
-(DESIGN.md), so its pin-to-pin length is ``retracted_length + x`` with 0 <= x <= stroke.
+(docs/design.md), so its pin-to-pin length is ``retracted_length + x`` with 0 <= x <= stroke.
 """
 
 from __future__ import annotations

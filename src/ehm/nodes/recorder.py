@@ -3,7 +3,7 @@
 
 Parameters (ros__parameters):
   output (str, required)        bag directory to create
-  topics (str[])                topics to record (default: every topic of DESIGN.md and /clock)
+  topics (str[])                topics to record (default: every topic of docs/design.md and /clock)
   chunk_size (int, 16384)       MCAP chunk size [bytes]; at most one chunk is lost if the node is killed
   compression (str, "zstd")     "zstd" | "none"
   executor (str, "single")      rclpy executor: "single" or "events" (scripts/run.py passes its --executor)
