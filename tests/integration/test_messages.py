@@ -29,7 +29,7 @@ def _samples():
         "HydraulicState": HydraulicState(
             header=h, name=names, head_pressure=[5e6, 6e6, 7e6], rod_pressure=[1e6, 2e6, 3e6],
             head_flow=[1e-4, 0.0, -1e-4], rod_flow=[5e-5, 0.0, -5e-5], supply_pressure=1.8e7,
-            pump_flow=2e-4, load_sensing_pressure=1.6e7, tipping_moment=-1234.5),
+            pump_flow=2e-4, load_sensing_pressure=1.6e7, tipping_moment=-1234.5, tank_pressure=3e5),
         "ControllerState": ControllerState(
             header=h, controller="arc", name=["cylinder"], reference_position=[0.25],
             reference_velocity=[0.2], position_error=[1e-5], velocity_error=[-1e-4], command=[0.3],
