@@ -138,7 +138,9 @@ class LayerNode(Node):
                                 f"({self.spec.input(name).fallback})", throttle_duration_sec=1.0)
 
     def _on_estop(self, msg) -> None:
-        self.estop = bool(msg.data)
+        if bool(msg.data) != self.estop:
+            self.estop = bool(msg.data)
+            self.get_logger().warn(f"e-stop engaged: {self.spec.estop}" if self.estop else "e-stop released")
 
     def stamp(self, k: int) -> int:
         """Stamp [ns] of what this node publishes for tick k: t_k in lockstep, the clock in real time."""
