@@ -262,6 +262,9 @@ def test_actuation_node_rejects_bad_commands_and_goes_neutral_without_commands()
             assert list(states[-1].position) == [ref.measure().position[0]], f"tick {k + 1}"
         # then the controller goes silent: after lockstep_timeout the plant runs on with neutral valves
         assert spin_until(ex, lambda: node.done, 20)
+        # done = every subscriber acknowledged the last state; the driver's executor may still have to take
+        # them (the node is done as soon as the acks are in, whatever the driver has processed)
+        assert spin_until(ex, lambda: len(states) >= 201, 10)
         for k in range(20, 200):
             ref.step(np.array([0.0]), 1e-3)
         assert list(states[-1].position) == [ref.measure().position[0]]

@@ -79,6 +79,8 @@ class LayerTicker:
         self.act = act
         self.on_dead = on_dead
         self.inputs = TickInputs(clock)
+        self._by_name = {i.name: i for i in spec.inputs}
+        self._may_die = spec.may_die
         #: most ticks acted on per :meth:`run` (None: all that are complete); with inputs declared dead,
         #: :meth:`watch` goes on by this many ticks per call (a run without its controller still advances,
         #: at a pace the other nodes can follow)
@@ -88,7 +90,10 @@ class LayerTicker:
 
     def put(self, name: str, k: int, value: Any) -> None:
         """File input ``name`` of tick ``k`` (ignored unless the spec needs it on k) and run."""
-        if not self.spec.input(name).needed_at(k) or k < self.k:
+        spec = self._by_name.get(name)
+        if spec is None:
+            raise KeyError(f"layer '{self.spec.name}' has no input '{name}'")
+        if k < self.k or not spec.needed_at(k):
             return
         self.inputs.put(name, k, value)
         self.run()
@@ -102,7 +107,7 @@ class LayerTicker:
             k = self.k
             needs = self.spec.needs(k)
             missing = self.inputs.missing(k, needs)
-            if missing and not (force and set(missing) <= self.spec.may_die):
+            if missing and not (force and self._may_die.issuperset(missing)):
                 return
             for name in missing:
                 self.inputs.dead.add(name)
@@ -121,7 +126,7 @@ class LayerTicker:
         present (what is missing may then be declared dead)."""
         if self.finished or self.inputs.waiting_since(now) <= self.timeout:
             return False
-        return all(self.inputs.has(n, self.k) for n in self.spec.needs(self.k) if n not in self.spec.may_die)
+        return all(self.inputs.has(n, self.k) for n in self.spec.needs(self.k) if n not in self._may_die)
 
     def watch(self, now: float | None = None) -> None:
         """Called periodically: declares the overdue inputs dead and goes on; goes on where :meth:`run`
