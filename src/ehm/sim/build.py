@@ -86,19 +86,24 @@ def build_plant(cfg: PlantConfig):
         hyd = from_mapping(LoadSensingParams, deep_merge(data.get("hydraulics", data), cfg.overrides),
                            "plant.hydraulics")
         plant = WorkingArmPlant(hyd, build_arm_dynamics(cfg), force_profile=fp, seed=cfg.seed)
+    x0 = initial_position(cfg)
+    if x0.size != len(plant.names):
+        raise ValueError(f"plant.initial_position needs {len(plant.names)} entries, got {x0.size}")
+    plant.reset(x0 if x0.size > 1 else float(x0[0]))
+    return plant
+
+
+def initial_position(cfg: PlantConfig) -> np.ndarray:
+    """Cylinder positions [m] at t = 0: ``initial_position``, or the IK of ``initial_pose`` (ConfigError
+    naming plant.initial_pose if it is not reachable)."""
     if cfg.initial_pose:
         from ehm.kinematics import ToolPose
 
         ik = build_kinematics(cfg).inverse(ToolPose(*cfg.initial_pose))
         if not ik.reachable:
             raise ConfigError("plant.initial_pose", f"not reachable: {ik.reason}")
-        x0 = np.asarray(ik.cylinder_positions, dtype=float)
-    else:
-        x0 = np.asarray(cfg.initial_position, dtype=float)
-    if x0.size != len(plant.names):
-        raise ValueError(f"plant.initial_position needs {len(plant.names)} entries, got {x0.size}")
-    plant.reset(x0 if x0.size > 1 else float(x0[0]))
-    return plant
+        return np.asarray(ik.cylinder_positions, dtype=float)
+    return np.asarray(cfg.initial_position, dtype=float)
 
 
 def cylinder_areas(plant) -> tuple[np.ndarray, np.ndarray]:
@@ -116,7 +121,9 @@ def plant_cylinders(plant):
 
 def cylinder_geometry(cfg: PlantConfig) -> tuple:
     """CylinderGeometry of each cylinder (signal order) from the plant's machine data, without building
-    the plant (the planner needs the areas and strokes only)."""
+    the plant (the planner needs the areas and strokes only). The plant's initial state is checked as well
+    (:func:`initial_position`), so that every node refuses a scenario whose start is impossible."""
+    initial_position(cfg)
     if cfg.kind == "cylinder":
         from ehm.plant import CylinderPlantParams
 
