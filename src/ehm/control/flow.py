@@ -186,6 +186,13 @@ class LightweightController:
     kind = "lightweight"
     mode = "flow"
     parameter_names: tuple[str, ...] = ()
+    #: the shipped configuration reads pressures (pressure feedback); see :meth:`reads_pressures_of`
+    reads_pressures = True
+
+    @staticmethod
+    def reads_pressures_of(mapping) -> bool:
+        """Whether a parameter mapping's law reads the chamber pressures: only with pressure feedback."""
+        return float((mapping or {}).get("pressure_damping", 0.0)) > 0.0
 
     def __init__(self, params: LightweightParams, names):
         self.names = require_names(names)
