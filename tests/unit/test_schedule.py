@@ -44,7 +44,8 @@ def test_wait_for_counts_every_reader_of_every_published_topic(mapping, record):
     controller (+rec.); valve_commands ← actuation (+rec.); the rest ← the recorder only."""
     sc = scenario_from_mapping(deep_merge(mapping, {"mode": "sim"}))
     r = int(record)
-    h = int(sc.controller.kind in ("arc", "drc"))
+    h = int(sc.controller.kind in ("arc", "drc")
+            or (sc.controller.kind == "lightweight" and sc.controller.params().get("pressure_damping", 0.0) > 0))
     want = {"/ehm/cylinder_states": 1 + r, "/ehm/cylinder_states/planner_rate": 2,
             "/ehm/cylinder_states/batch": int(sc.plant.kind == "arm"), "/ehm/hydraulics": h + r,
             "/ehm/setpoints": 1 + r, "/ehm/planned": 1 + r, "/ehm/valve_commands": 1 + r}
@@ -56,7 +57,10 @@ def test_wait_for_counts_every_reader_of_every_published_topic(mapping, record):
 
 def test_reads_pressures_from_the_controller_class_without_building_it():
     assert reads_pressures("arc") and reads_pressures("drc")
-    assert not reads_pressures("lightweight") and not reads_pressures("open_loop") and not reads_pressures("pid")
+    assert not reads_pressures("open_loop") and not reads_pressures("pid")
+    # the lightweight law reads them for its pressure feedback only (its parameters decide)
+    assert reads_pressures("lightweight", {"pressure_damping": 0.3})
+    assert not reads_pressures("lightweight", {"pressure_damping": 0.0})
     assert reads_pressures("some_future_kind")        # unknown: the safe assumption (wait for /ehm/hydraulics)
 
 
