@@ -167,7 +167,12 @@ class GraphRun:
                     opts.setdefault("wait_for", wait_for_conditions(self.record, self.scenario))
                 cfg = {"scenario": self.mapping, "node": opts}
             f = pdir / f"{node}.yaml"
-            f.write_text(yaml.safe_dump(params_file(node, cfg), sort_keys=False))
+            ros_name = node
+            if self.scenario.actuation.kind == "can":   # the CAN bridge node plays the actuation node
+                from ehm.hardware.launch import role_module
+
+                ros_name = role_module(node, self.scenario)
+            f.write_text(yaml.safe_dump(params_file(ros_name, cfg), sort_keys=False))
             files[node] = f
         return files
 
@@ -180,13 +185,19 @@ class GraphRun:
         env = node_env(self.domain_id)
         py = python_executable()
         pins = pinned_cpus(self.pin)
+        module = {node: node for node in files}
+        if self.scenario.actuation.kind == "can":   # bridge node (+ simulated ECU) in the actuation node's place
+            from ehm.hardware.launch import role_module, start_can_processes
+
+            start_can_processes(self, env, py)
+            module = {node: role_module(node, self.scenario) for node in files}
         for node, f in files.items():
             log = self.out / "logs" / f"{node}.log"
             self.logs[node] = log
             fh = open(log, "wb")  # noqa: SIM115 - closed in stop()
             nice, cpus = NICENESS.get(node, 0), pins.get(node)
             self.procs[node] = subprocess.Popen(
-                [py, "-m", f"ehm.nodes.{node}", "--ros-args", "--params-file", str(f)],
+                [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "--params-file", str(f)],
                 stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True,
                 preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
             fh.close()

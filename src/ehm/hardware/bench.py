@@ -169,3 +169,48 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+# ------------------------------------------------------------------------ case 1 over CAN vs direct
+OVER_CAN_SCENARIO = "config/scenarios/case1_over_can.yaml"
+DIRECT_SCENARIO = "config/scenarios/case1_constrained.yaml"
+
+
+def bridge_timing(log_path) -> dict:
+    """The timing statistics the bridge node logs at the end of its run (``TIMING_PREFIX`` line), or {}."""
+    prefix = "EHM_CAN_TIMING "      # ehm.nodes.can_bridge.TIMING_PREFIX (no ROS import here)
+    try:
+        text = Path(log_path).read_text(errors="replace")
+    except OSError:
+        return {}
+    for line in reversed(text.splitlines()):
+        i = line.find(prefix)
+        if i >= 0:
+            return json.loads(line[i + len(prefix):])
+    return {}
+
+
+def compare_runs(out: str | Path, duration: Optional[float] = None, timeout: float = 300.0) -> dict:
+    """Case 1 in real time twice through ``scripts/run.py``'s runner: directly (the actuation node's plant)
+    and over CAN (bridge node + simulated ECU). Returns per run the RMS and max of x − x_p [m], whether it
+    completed, and for the CAN run the bridge's timing (share of fresh 1 kHz periods)."""
+    from ehm.analysis.bagdata import load_run
+    from ehm.analysis.metrics import run_metrics
+    from ehm.runner import GraphRun
+    from ehm.sim.scenario import deep_merge
+
+    res = {}
+    for name, path, patch in (("direct", DIRECT_SCENARIO, {"mode": "realtime"}), ("can", OVER_CAN_SCENARIO, {})):
+        mapping = deep_merge(load_yaml(resolve_path(path)), {**patch, **({"duration": duration} if duration else {})})
+        g = GraphRun(name, mapping, Path(out) / name)
+        r = g.run(timeout=timeout, show_progress=False)
+        entry = {"ok": r.ok, "died": r.died, "wall_time": r.wall_time}
+        if r.ok:
+            m = run_metrics(load_run(r.bag))["cylinders"]["cylinder"]
+            entry.update(rms=m["rms_x_minus_xp"], max=m["max_x_minus_xp"], final=m["final_abs_x_minus_xp"])
+        if name == "can":
+            entry["timing"] = bridge_timing(Path(out) / name / "logs" / "actuation.log")
+        res[name] = entry
+    if res["direct"].get("rms") and res["can"].get("rms") is not None:
+        res["rms_ratio"] = res["can"]["rms"] / res["direct"]["rms"]
+    return res

@@ -207,6 +207,16 @@ class CanBridge:
         """The newest sensor values as a CylinderMeasurement (NaN where missing or implausible)."""
         return self.decoder.measurement()
 
+    def sensor_age(self, now: float) -> float:
+        """Age of the oldest of the newest sensor frames [s] (inf while one has not arrived since the bus
+        opened): the measurement is no older than this."""
+        return max((self.safety.frame_age(n, now) for n in self.sensor_frames), default=math.inf)
+
+    def measurement_usable(self, now: float) -> bool:
+        """Whether :meth:`measurement` is complete, plausible and fresh: every sensor frame at most
+        ``timeouts.sensor`` old and every mapped sensor value plausible."""
+        return self.sensor_age(now) <= self.config.timeouts.sensor and self.decoder.all_valid()
+
     def valve_openings(self) -> np.ndarray:
         """Signed normalised opening of each section as sent last [-]."""
         return np.array([sp.opening for sp in self.setpoints])

@@ -149,6 +149,11 @@ class SafetyMonitor:
             raise ValueError(f"unknown bus event {kind!r}")
         self.bus_detail = detail
 
+    def frame_age(self, name: str, now: float) -> float:
+        """Time since frame ``name`` was last accepted [s] (inf if not since the bus opened)."""
+        t = self._last_frame.get(name)
+        return math.inf if t is None else now - t
+
     def forget_frames(self) -> None:
         self._last_frame.clear()
         self._status = {}

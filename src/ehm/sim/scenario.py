@@ -22,6 +22,7 @@ and from which the offline loop (:mod:`ehm.sim.loop`) builds the same core objec
     planner: {v_min: [...], v_max: [...], a_min: [...], a_max: [...], synchronised: false,
               pump_flow_max: null, backend: auto}          # backend: auto | numba | python (ehm.jit)
     controller: {kind: arc, params_file: null, overrides: {}}       # params_file default config/control/<kind>.yaml
+    actuation: {kind: sim}        # sim: the actuation node's plant | can: the CAN bridge node (ActuationConfig)
     variants: {C1: {controller: {kind: arc}}, C2: {controller: {kind: drc}}}   # optional
 
 ``variants`` name runs that differ from the base by a deep-merged patch (C1 vs C2 ...); a scenario
@@ -162,6 +163,26 @@ class ControllerConfig:
 
 
 @dataclass(frozen=True)
+class ActuationConfig:
+    """Who plays the actuation layer. kind ``sim``: the actuation node steps the simulated plant; ``can``:
+    the CAN hardware bridge node (``ehm.nodes.can_bridge``) talks to a valve ECU over the bus of the
+    machine file's ``can:`` section (real time only). ecu (kind can): ``simulated`` — scripts/run.py also
+    starts the simulated ECU (``python -m ehm.hardware.ecu``) behind the bus; ``machine`` — a real ECU is
+    on the bus. ecu_fifo: SCHED_FIFO priority of the simulated ECU process (0: normal scheduler; where it
+    is not permitted the ECU warns and runs on the normal one). can: patch deep-merged onto the ``can:``
+    section (e.g. ``{bus: {interface: ehm_loopback, channel: case1}}``)."""
+
+    kind: Literal["sim", "can"] = "sim"
+    ecu: Literal["simulated", "machine"] = "simulated"
+    ecu_fifo: int = 50
+    can: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self):
+        if not 0 <= self.ecu_fifo <= 99:
+            raise ValueError(f"ecu_fifo must be a SCHED_FIFO priority in [0, 99] (0: normal), got {self.ecu_fifo}")
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     duration: float
@@ -173,10 +194,13 @@ class Scenario:
     mode: Literal["sim", "realtime"] = "sim"
     rates: Rates = Rates()
     variants: dict[str, Any] = field(default_factory=dict)
+    actuation: ActuationConfig = ActuationConfig()
 
     def validate(self):
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f"duration must be > 0 s, got {self.duration}")
+        if self.actuation.kind == "can" and self.mode != "realtime":
+            raise ValueError("actuation.kind 'can' needs mode: realtime (a bus and its ECU run on the wall clock)")
 
     @property
     def names(self) -> tuple[str, ...]:
