@@ -34,6 +34,7 @@ controller:
 actuation:
   kind: can                    # the CAN bridge node in the actuation node's place
   ecu: simulated               # scripts/run.py starts the simulated ECU process (machine: a real one)
-  ecu_fifo: 50                 # SCHED_FIFO priority of the ECU (0: normal scheduler)
+  ecu_fifo: 50                 # SCHED_FIFO priority of the ECU process (0: normal scheduler)
+  bridge_fifo: 40              # SCHED_FIFO priority of the bridge node process (0: normal scheduler)
   can:                         # onto config/machine/single_cylinder.yaml can: (a real rig: socketcan can0)
     bus: {interface: ehm_loopback, channel: case1}

@@ -35,11 +35,13 @@ SAMPLE_BUFFER = 10000
 
 @dataclass
 class BridgeStatus:
-    """Result of one update: state, whether the valves are live, samples decoded in this update."""
+    """Result of one update: state, whether the valves are live, samples decoded in this update and the
+    frames they came in."""
 
     state: BridgeState
     valves_live: bool
     new_samples: int
+    frames: frozenset = frozenset()     # names of the sensor frames accepted in this update
 
 
 class CanBridge:
@@ -75,6 +77,10 @@ class CanBridge:
         self._live = False
         self.samples: collections.deque[SensorSample] = collections.deque(maxlen=SAMPLE_BUFFER)
         self.on_sample: list[Callable[[SensorSample], None]] = []
+        #: keep a SensorSample per accepted frame in :attr:`samples` and call :attr:`on_sample` (tests,
+        #: replay comparisons); a node that reads :meth:`measurement` once per period turns it off: a
+        #: sample assembles a whole measurement per frame, a cost that grows with a backlog of frames
+        self.record_samples = True
         self.sent = collections.Counter()
         self.now = -math.inf
 
@@ -130,6 +136,7 @@ class CanBridge:
         msgs = self.link.receive(now)
         self._bus_events(now)
         n_new = 0
+        arrived: set[str] = set()
         for msg in msgs:
             frame, verdict = self.intake.accept(msg, now)
             if frame is None:
@@ -144,11 +151,13 @@ class CanBridge:
                 self.safety.ecu_status(frame.values, now)
                 continue
             self.decoder.apply(frame, now)
-            sample = self.decoder.sample(frame)
-            self.samples.append(sample)
             n_new += 1
-            for cb in self.on_sample:
-                cb(sample)
+            arrived.add(frame.name)
+            if self.record_samples:
+                sample = self.decoder.sample(frame)
+                self.samples.append(sample)
+                for cb in self.on_sample:
+                    cb(sample)
         openings = [o.metering / o.section.span for o in self.outputs]
         self.safety.evaluate(now, self.decoder.values, openings)
         live = self.safety.output_enabled and self.safety.command_fresh(now)
@@ -156,7 +165,7 @@ class CanBridge:
             self._transmit(now, live)
         self._bus_events(now)   # a send may have failed the bus
         self._live = live and self.link.is_open
-        return BridgeStatus(self.safety.state, self._live, n_new)
+        return BridgeStatus(self.safety.state, self._live, n_new, frozenset(arrived))
 
     def _transmit(self, now: float, live: bool) -> None:
         cfg = self.config

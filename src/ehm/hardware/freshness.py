@@ -41,23 +41,27 @@ class FreshnessMeter:
         self.tolerance = float(tolerance)
         self.start: float | None = None
         self._last_sample = -math.inf
-        self._fresh: set[int] = set()
-        self._updated: set[int] = set()
+        self._fresh = bytearray()        # per period since the start: 1 if fresh (O(1) per update)
+        self._updated = bytearray()      # per period: 1 if an update ran in it
         self._lateness: list[float] = []
         self._last_index = -1
         self.now = -math.inf
+        self.longest_gap = 0.0           # longest time between two counted updates [s]
 
     def begin(self, now: float) -> None:
         """Start counting periods at ``now`` [s] (the first period is [now, now + period))."""
         self.start = float(now)
-        self._fresh.clear()
-        self._updated.clear()
+        self._fresh = bytearray()
+        self._updated = bytearray()
         self._lateness.clear()
         self._last_index = -1
+        self.longest_gap = 0.0
 
     def update(self, now: float, new_sample: bool) -> bool:
         """Record one bridge update at ``now`` [s]; ``new_sample``: a position frame arrived in it.
         Returns whether the data is fresh at ``now``."""
+        if self.start is not None and self.now >= self.start:
+            self.longest_gap = max(self.longest_gap, now - self.now)
         self.now = now
         if new_sample:
             self._last_sample = now
@@ -65,9 +69,13 @@ class FreshnessMeter:
         if self.start is None or now < self.start:
             return fresh
         k = int((now - self.start) / self.period)
-        self._updated.add(k)
+        if k >= len(self._updated):
+            grow = k + 1 - len(self._updated)
+            self._updated.extend(bytes(grow))
+            self._fresh.extend(bytes(grow))
+        self._updated[k] = 1
         if fresh:
-            self._fresh.add(k)
+            self._fresh[k] = 1
         if k != self._last_index:
             self._lateness.append(now - (self.start + k * self.period))
             self._last_index = k
@@ -84,14 +92,24 @@ class FreshnessMeter:
         t = self.now if until is None else until
         return max(int((t - self.start) / self.period + 1e-9), 0)
 
+    def shares(self, until: float | None = None) -> tuple[int, float, float]:
+        """(whole periods so far, share of them fresh, share without any update) — cheap enough for every
+        diagnostics message."""
+        n = self.periods(until)
+        if not n:
+            return 0, math.nan, math.nan
+        fresh = self._fresh[:n].count(1)
+        updated = self._updated[:n].count(1)
+        return n, fresh / n, (n - updated) / n
+
     def summary(self, until: float | None = None) -> dict:
         """``periods`` (whole periods so far), ``fresh`` (share of them that were fresh), ``skipped``
-        (share without any update), lateness of the first update in each period [ms] (p50, p99, max)."""
-        n = self.periods(until)
-        fresh = sum(1 for k in self._fresh if k < n)
-        updated = sum(1 for k in self._updated if k < n)
+        (share without any update), lateness of the first update in each period [ms] (p50, p99, max), the
+        longest time between two updates [ms]."""
+        n, fresh, skipped = self.shares(until)
         lat = np.asarray(self._lateness) * 1e3
         q = (lambda p: float(np.percentile(lat, p)) if lat.size else math.nan)
-        return {"periods": n, "fresh": fresh / n if n else math.nan, "skipped": (n - updated) / n if n else math.nan,
+        return {"periods": n, "fresh": fresh, "skipped": skipped,
                 "lateness_ms": {"p50": q(50), "p99": q(99), "max": float(lat.max()) if lat.size else math.nan},
-                "cycle_ms": self.cycle * 1e3, "tolerance_ms": self.tolerance * 1e3}
+                "longest_gap_ms": self.longest_gap * 1e3, "cycle_ms": self.cycle * 1e3,
+                "tolerance_ms": self.tolerance * 1e3}

@@ -72,7 +72,7 @@ def fifo_permitted(priority: int) -> tuple[bool, str]:
 
     true = shutil.which("true") or "/bin/true"
     try:
-        pid = os.posix_spawn(true, [true], os.environ, setscheduler=(os.SCHED_FIFO, os.sched_param(priority)))
+        pid = os.posix_spawn(true, [true], os.environ, scheduler=(os.SCHED_FIFO, os.sched_param(priority)))
     except OSError as exc:
         return False, str(exc)
     os.waitpid(pid, 0)

@@ -9,14 +9,18 @@ Topic contract (the actuation node's, README "Running on a machine"):
   flow as their meter-in sum, tipping moment 0: not measured), /ehm/cylinder_states/planner_rate (every
   planner_every-th state), all stamped with the ROS clock (real time) in the scenario's cylinder order;
   /diagnostics (diagnostic_msgs/DiagnosticArray: safety state, bus state, per-frame statistics and
-  freshness, faults with their reason), every ``DIAGNOSTICS_PERIOD`` and at once on a state change;
+  freshness, faults with their reason), every ``DIAGNOSTICS_PERIOD`` and at once when the safety state or
+  the valves being live change;
 - service ~/reset (std_srvs/Trigger): acknowledge a latched fault (refused while it persists).
 
 All logic is in :class:`ehm.hardware.bridge.CanBridge` (DBC codec, deadband/current/ramp mapping, safety
-state machine, command timeout -> neutral, heartbeat, bus reconnection); this node only translates. A timer
-at the control rate runs one bridge update and publishes one state per period — only while the sensor data
-is complete, plausible and fresh (every sensor frame at most ``can.timeouts.sensor`` old); otherwise it
-publishes no state (the valves are neutral then, and /diagnostics says why), never a stale one as new.
+state machine, command timeout -> neutral, heartbeat, bus reconnection); this node only translates. Its loop
+(:meth:`CanBridgeNode.poll`, run_node's polling mode, no executor) sleeps to absolute deadlines at the
+control rate, takes the valve commands and e-stops that arrived, runs one bridge update and publishes one
+state per period — only while the sensor data is complete, plausible and fresh (every sensor frame at most
+``can.timeouts.sensor`` old); otherwise it publishes no state (the valves are neutral then, and
+/diagnostics says why), never a stale one as new. (An rclpy timer at 1 kHz slipped: 10-20 % of the
+periods had no update on this machine, against < 1 % with absolute deadlines.)
 
 The run starts at the first usable sensor data (the command node's run clock starts at the first state,
 as with the actuation node) and ends ``duration`` seconds later: neutral frames, the bus closed, a timing
@@ -29,6 +33,7 @@ from __future__ import annotations
 import gc
 import json
 import math
+import os
 import sys
 import time
 
@@ -47,8 +52,10 @@ from ehm.signals import CylinderMeasurement
 
 #: Run time [s] between two progress lines (read by the runner, as the actuation node's).
 PROGRESS_PERIOD = 0.1
-#: Period of the /diagnostics array [s] (besides one at every safety state change).
-DIAGNOSTICS_PERIOD = 0.1
+#: Period of the /diagnostics array [s] (besides one at every change of the safety state or of the valves
+#: being live). Assembling it takes about a control period in Python: at 1 Hz that costs < 0.1 % of the
+#: periods their freshness, at 10 Hz it cost about 1 %.
+DIAGNOSTICS_PERIOD = 1.0
 #: Longest wait [s] at the end of a run for the subscribers to acknowledge the last messages.
 END_ACK_TIMEOUT = 2.0
 #: Prefix of the log line with the run's timing statistics (JSON).
@@ -70,8 +77,27 @@ def diagnostic_array(ns: int, diagnostics):
     return arr
 
 
+def apply_fifo(priority: int, log) -> bool:
+    """Switch this thread to SCHED_FIFO ``priority`` (0: leave it); a warning where not permitted."""
+    if priority <= 0:
+        return False
+    if os.sched_getscheduler(0) == os.SCHED_FIFO:
+        return True
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        log.warn(f"SCHED_FIFO priority {priority} not permitted ({exc}): the bridge runs on the normal "
+                 "scheduler (on a loaded machine its 1 kHz periods then slip)")
+        return False
+    log.info(f"bridge process under SCHED_FIFO priority {priority}")
+    return True
+
+
 class CanBridgeNode(Node):
-    def __init__(self, **kwargs):
+    """See the module docstring. ``realtime_scheduler``: switch the process to the scenario's
+    ``actuation.bridge_fifo`` (the node's own process, ``main``; not when a test builds it in-process)."""
+
+    def __init__(self, realtime_scheduler: bool = False, **kwargs):
         super().__init__(BRIDGE_NODE_NAME, **node_kwargs(**kwargs))
         self.setup = node_setup(node_config(self))
         sc = self.setup.scenario
@@ -79,6 +105,7 @@ class CanBridgeNode(Node):
             raise ConfigError("mode", "the CAN bridge runs on the wall clock: the scenario needs mode: realtime")
         self.executor_kind = self.setup.options.executor
         self.core = bridge_for_scenario(sc)
+        self.fifo = apply_fifo(sc.actuation.bridge_fifo, self.get_logger()) if realtime_scheduler else False
         self.names = tuple(sc.names)
         if sorted(self.names) != sorted(self.core.names):
             raise ConfigError("can.sections", f"CAN sections {self.core.names} are not the cylinders {self.names}")
@@ -90,8 +117,7 @@ class CanBridgeNode(Node):
         # the freshness of each position frame (the controller's feedback), at the control rate
         self._pos_frames = tuple(dict.fromkeys(cfg.cylinder(n).position.message for n in self.names))
         self._meters = {f: FreshnessMeter(self.dt, self.core.codec.frames[f].cycle_time) for f in self._pos_frames}
-        self._arrived: set[str] = set()
-        self.core.on_sample.append(lambda s: self._arrived.add(s.frame))
+        self.core.record_samples = False    # one measurement per period is all the node reads
         from diagnostic_msgs.msg import DiagnosticArray
         from ehm_msgs.msg import HydraulicState, ValveCommand
         from sensor_msgs.msg import JointState
@@ -103,8 +129,10 @@ class CanBridgeNode(Node):
                                                     qos(best_effort=opts.best_effort))
         self.pub_hyd = control_publisher(self, HydraulicState, TOPICS["hydraulics"], opts)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, qos(100))
-        control_subscription(self, ValveCommand, TOPICS["valve_commands"], self._on_command, opts)
-        self.create_subscription(Bool, TOPICS["estop"], self._on_estop, qos(10))
+        # taken once per period by poll() (not woken per message): the inputs of the period, in order
+        self._inputs = [(control_subscription(self, ValveCommand, TOPICS["valve_commands"], self._on_command, opts),
+                         self._on_command),
+                        (self.create_subscription(Bool, TOPICS["estop"], self._on_estop, qos(10)), self._on_estop)]
         try:
             from std_srvs.srv import Trigger
 
@@ -120,11 +148,22 @@ class CanBridgeNode(Node):
         self.n_unusable = 0
         self.commands_rejected = 0
         self._state = None
+        self._live = False
         self._next_diag = -math.inf
         self._next_progress = 0.0
         self._closed = False
         self.timing: dict = {}
-        self._timer = self.create_timer(self.dt, self._tick)
+        # a full collection of the process's start-up objects takes tens of ms, longer than the ECU's
+        # heartbeat timeout: collect them once before the first update and keep them out of later ones
+        gc.collect()
+        gc.freeze()
+        #: run_node's polling mode: poll() paces itself on absolute period deadlines (it sleeps until the
+        #: next one), so run_node's own sleep between two polls is only a yield
+        self.poll_period = 1e-6
+        self._loop_t0: float | None = None
+        self._k = 0
+        self._end_at = math.inf
+        self._service_executor = None
         self.get_logger().info(
             f"CAN bridge: {cfg.bus.interface}:{cfg.bus.channel}, DBC {cfg.dbc}, sections {self.core.names}, "
             f"command mode {cfg.command_mode}, command timeout {cfg.timeouts.command * 1e3:.0f} ms, "
@@ -149,6 +188,45 @@ class CanBridgeNode(Node):
         self.get_logger().info(f"fault reset requested: {response.message}")
         return response
 
+    # -- the loop ----------------------------------------------------------------------------------------
+    def poll(self) -> None:
+        """One control period: sleep until its deadline, take the inputs that arrived, run the bridge update
+        and publish; periods that passed while this process was stalled are skipped (the bridge core
+        integrates real elapsed time itself). After the run: the linger, then ``done``."""
+        if self._loop_t0 is None:
+            self._loop_t0 = time.monotonic()
+        deadline = self._loop_t0 + self._k * self.dt
+        now = time.monotonic()
+        if now < deadline:
+            time.sleep(deadline - now)
+        if self.finished:
+            if time.monotonic() >= self._end_at and not self.done:
+                self._end()
+        else:
+            self._take_inputs()
+            self._tick()
+            self._serve()
+        self._k = max(self._k + 1, int((time.monotonic() - self._loop_t0) / self.dt))
+
+    def _take_inputs(self) -> None:
+        for sub, cb in self._inputs:
+            handle = sub.handle
+            with handle:
+                while True:
+                    taken = handle.take_message(sub.msg_type, False)
+                    if taken is None:
+                        break
+                    cb(taken[0])
+
+    def _serve(self) -> None:
+        """Answer a pending ~/reset request (an executor of its own that holds only the service)."""
+        if self._service_executor is None:
+            from rclpy.executors import SingleThreadedExecutor
+
+            self._service_executor = SingleThreadedExecutor(context=self.context)
+            self._service_executor.add_node(self)
+        self._service_executor.spin_once(timeout_sec=0.0)
+
     # -- the control period -----------------------------------------------------------------------------
     def _measurement(self) -> CylinderMeasurement:
         """The bridge's measurement in the scenario's cylinder order."""
@@ -163,12 +241,14 @@ class CanBridgeNode(Node):
         if self.finished:
             return
         now = time.monotonic()
-        self._arrived.clear()
         status = self.core.update(now)
         for f, meter in self._meters.items():
-            meter.update(now, f in self._arrived)
+            meter.update(now, f in status.frames)
         if status.state != self._state:
             self._on_transition(status.state)
+        if status.valves_live != self._live:
+            self._live = status.valves_live
+            self._next_diag = -math.inf
         usable = self.core.measurement_usable(now)
         if self.t0 is None:
             if usable:
@@ -197,10 +277,6 @@ class CanBridgeNode(Node):
         self.t0 = now
         for meter in self._meters.values():
             meter.begin(now)
-        # a full collection of the process's start-up objects takes tens of ms, longer than the ECU's
-        # heartbeat timeout: collect them once now and keep them out of later collections
-        gc.collect()
-        gc.freeze()
         self.get_logger().info(f"graph ready: usable sensor data on the bus, the run starts "
                                f"({self.setup.scenario.duration:.3g} s, state {self.core.state.name})")
 
@@ -234,12 +310,12 @@ class CanBridgeNode(Node):
         cfg = self.core.config
         hw = f"{cfg.bus.interface}:{cfg.bus.channel}"
         for f, meter in self._meters.items():
-            s = meter.summary()
+            n, fresh, skipped = meter.shares()
             age = meter.age(now)
             vals = {"age_ms": f"{age * 1e3:.2f}" if math.isfinite(age) else "never",
-                    "fresh_periods": f"{s['fresh']:.4f}" if s["periods"] else "n/a",
-                    "skipped_periods": f"{s['skipped']:.4f}" if s["periods"] else "n/a",
-                    "periods": str(s["periods"]), "cycle_ms": f"{s['cycle_ms']:.3g}"}
+                    "fresh_periods": f"{fresh:.4f}" if n else "n/a",
+                    "skipped_periods": f"{skipped:.4f}" if n else "n/a",
+                    "periods": str(n), "cycle_ms": f"{meter.cycle * 1e3:.3g}"}
             level = Level.OK if age <= cfg.timeouts.sensor else Level.WARN
             out.append(Diagnostic(level, f"can_bridge/freshness/{f}",
                                   "sensor data fresh" if level == Level.OK else "sensor data not fresh", hw, vals))
@@ -275,12 +351,11 @@ class CanBridgeNode(Node):
                                       for tr in self.core.safety.transitions]
         print(f"{TIMING_PREFIX}{json.dumps(self.timing)}", flush=True)
         self.get_logger().info(f"run complete: {self.n_published} states published; bus closed after neutral frames")
-        self._linger = self.create_timer(self.setup.options.settle_time, self._end)
+        self._end_at = time.monotonic() + self.setup.options.settle_time   # linger for the recorder
 
     def _end(self) -> None:
         from rclpy.duration import Duration
 
-        self._linger.cancel()
         for pub in (self.pub_state, self.pub_hyd, self.pub_state_slow):
             getattr(pub, "_pub", pub).wait_for_all_acked(Duration(seconds=END_ACK_TIMEOUT))
         self.done = True
@@ -290,10 +365,41 @@ class CanBridgeNode(Node):
         if not self._closed:
             self._closed = True
             self.core.close()
+        if self._service_executor is not None:
+            self._service_executor.remove_node(self)
+            self._service_executor.shutdown(timeout_sec=1.0)
+            self._service_executor = None
+
+
+def fifo_of_params_file(argv) -> int:
+    """``scenario.actuation.bridge_fifo`` of the ``--params-file`` in ``argv`` (0 if there is none)."""
+    import yaml
+
+    from ehm.rosparams import unflatten
+
+    args = list(argv)
+    for i, a in enumerate(args[:-1]):
+        if a == "--params-file":
+            try:
+                with open(args[i + 1]) as fh:
+                    doc = yaml.safe_load(fh) or {}
+                params = unflatten(next(iter(doc.values()))["ros__parameters"])
+                return int(params.get("scenario", {}).get("actuation", {}).get("bridge_fifo", 0))
+            except (OSError, ValueError, KeyError, TypeError, AttributeError, StopIteration, yaml.YAMLError):
+                return 0   # the node reports a bad params file itself, naming the key
+    return 0
 
 
 def main(argv=None) -> int:
-    return run_node(CanBridgeNode, argv)
+    # the scheduler before rclpy starts its middleware threads, so that they inherit it: the DDS threads
+    # deliver the valve commands and must not wait behind the machine's normal-priority load
+    prio = fifo_of_params_file(sys.argv if argv is None else argv)
+    if prio > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+        except OSError:
+            pass   # the node warns (apply_fifo)
+    return run_node(lambda: CanBridgeNode(realtime_scheduler=True), argv)
 
 
 if __name__ == "__main__":

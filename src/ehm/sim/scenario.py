@@ -168,18 +168,22 @@ class ActuationConfig:
     the CAN hardware bridge node (``ehm.nodes.can_bridge``) talks to a valve ECU over the bus of the
     machine file's ``can:`` section (real time only). ecu (kind can): ``simulated`` — scripts/run.py also
     starts the simulated ECU (``python -m ehm.hardware.ecu``) behind the bus; ``machine`` — a real ECU is
-    on the bus. ecu_fifo: SCHED_FIFO priority of the simulated ECU process (0: normal scheduler; where it
-    is not permitted the ECU warns and runs on the normal one). can: patch deep-merged onto the ``can:``
-    section (e.g. ``{bus: {interface: ehm_loopback, channel: case1}}``)."""
+    on the bus. ecu_fifo / bridge_fifo: SCHED_FIFO priority of the simulated ECU process / of the bridge
+    node's process (0: normal scheduler; where it is not permitted the process warns and runs on the
+    normal one). can: patch deep-merged onto the ``can:`` section (e.g. ``{bus: {interface: ehm_loopback,
+    channel: case1}}``)."""
 
     kind: Literal["sim", "can"] = "sim"
     ecu: Literal["simulated", "machine"] = "simulated"
     ecu_fifo: int = 50
+    bridge_fifo: int = 40
     can: dict[str, Any] = field(default_factory=dict)
 
     def validate(self):
-        if not 0 <= self.ecu_fifo <= 99:
-            raise ValueError(f"ecu_fifo must be a SCHED_FIFO priority in [0, 99] (0: normal), got {self.ecu_fifo}")
+        for name in ("ecu_fifo", "bridge_fifo"):
+            if not 0 <= getattr(self, name) <= 99:
+                raise ValueError(f"{name} must be a SCHED_FIFO priority in [0, 99] (0: normal), "
+                                 f"got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
