@@ -69,6 +69,18 @@ def wait_for_conditions(record: bool, scenario) -> list[str]:
           f"/ehm/end_effector/desired:{r}"] if record else [])
 
 
+def realtime_wait_for(record: bool, scenario) -> list[str]:
+    """Subscriber counts the actuation role (actuation or CAN bridge node) waits for before it starts a
+    real-time run: the state's readers (controller, planner, command node) and the plan's and the
+    setpoints' (a node still compiling its kernels would otherwise miss the run's start)."""
+    from ehm.sim.build import build_controller, controller_reads_pressures
+
+    r = 1 if record else 0
+    h = 1 if controller_reads_pressures(build_controller(scenario)) else 0
+    return [f"/ehm/cylinder_states:{3 + r}", f"/ehm/hydraulics:{h + r}", f"/ehm/planned:{1 + r}",
+            f"/ehm/setpoints:{1 + r}"]
+
+
 #: Scheduling niceness per node process. The recorder is outside the lockstep chain: on a busy machine it
 #: yields the CPU to the nodes the tick waits for and catches up from its 10 s keep-last history (a
 #: recorder that falls further behind loses its oldest messages, never slows the control loop).
@@ -165,6 +177,8 @@ class GraphRun:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
                 if node == "actuation" and self.scenario.mode == "sim":
                     opts.setdefault("wait_for", wait_for_conditions(self.record, self.scenario))
+                elif node == "actuation":
+                    opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario))
                 cfg = {"scenario": self.mapping, "node": opts}
             f = pdir / f"{node}.yaml"
             ros_name = node

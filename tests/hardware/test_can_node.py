@@ -264,7 +264,7 @@ def assert_still_running(rig, since):
     rig.spin(DIAGNOSTICS_PERIOD + 0.1)
     ticks = [t for t, *_ in rig.updates if t > since]
     assert len(ticks) > 500 * DIAGNOSTICS_PERIOD and rig.updates[-1][0] > time.monotonic() - 0.1
-    assert any(t > since + DIAGNOSTICS_PERIOD for t, _ in rig.diagnostics)
+    assert any(t > since + DIAGNOSTICS_PERIOD / 2 for t, _ in rig.diagnostics)   # the next periodic one
 
 
 class Stalled(Exception):
@@ -327,7 +327,9 @@ def test_states_and_diagnostics_through_the_node(node_rig):
         assert "can_bridge/rx/Position_Cylinder" in names and "can_bridge/freshness/Position_Cylinder" in names
         assert names["can_bridge/states"].message == "publishing /ehm/cylinder_states"
         assert not rig.errors_after(t0)
-        assert rig.received_diagnostics                       # and they reach a subscriber
+        # and they reach a subscriber (in this busy process the delivery lags by up to seconds)
+        assert rig.spin_until(lambda: rig.received_diagnostics, 5.0)
+        assert any(st.name == "can_bridge/state" for st in rig.received_diagnostics[-1][1].status)
 
     with_retries(node_rig, attempt)
 
@@ -360,9 +362,11 @@ def test_corrupted_frames_give_neutral_and_an_error(node_rig):
         rig.enable()
         t_enabled = rig.hold_until(lambda: any(v is None for _, v in rig.monitor.of("Position_Cylinder")), 10.0)
         rig.spin(0.3)
-        first_fault(rig, t_enabled, ("Position_Cylinder rejected: checksum",))
-        # the first bad frame on the bus, read up to one monitor period after it arrived
-        t_fault = next(t for t, v in rig.monitor.of("Position_Cylinder") if v is None) - MONITOR_PERIOD
+        tr = first_fault(rig, t_enabled, ("Position_Cylinder rejected: checksum",))
+        # the first bad frame on the bus: read by the monitor up to a monitor period (more when this
+        # process is slow) after it arrived, or by the bridge, whichever is earlier
+        t_fault = min(next(t for t, v in rig.monitor.of("Position_Cylinder") if v is None) - MONITOR_PERIOD,
+                      tr.time)
         dt = rig.neutral_after(t_fault) - t_fault
         assert dt <= rig.core.config.timeouts.command
         assert rig.core.state == BridgeState.FAULT

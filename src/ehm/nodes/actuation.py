@@ -225,6 +225,8 @@ class ActuationNode(Node):
             return
         now = time.monotonic()
         if not self.started:
+            if not self._graph_ready():   # node.wait_for (scripts/run.py: the graph's readers are up)
+                return
             self.started = True
             self._t0_wall = now
             self._publish_state()

@@ -22,8 +22,10 @@ state per period — only while the sensor data is complete, plausible and fresh
 /diagnostics says why), never a stale one as new. (An rclpy timer at 1 kHz slipped: 10-20 % of the
 periods had no update on this machine, against < 1 % with absolute deadlines.)
 
-The run starts at the first usable sensor data (the command node's run clock starts at the first state,
-as with the actuation node) and ends ``duration`` seconds later: neutral frames, the bus closed, a timing
+The run starts at the first usable sensor data once ``node.wait_for`` holds (the graph's readers are up;
+the command node's run clock starts at the first state, as with the actuation node; no state is published
+before), a fault latched while waiting is acknowledged then (logged), and the run ends ``duration`` seconds
+later: neutral frames, the bus closed, a timing
 line (``TIMING_PREFIX`` + JSON: the share of 1 kHz periods with fresh sensor data,
 :mod:`ehm.hardware.freshness`) in the log.
 """
@@ -251,18 +253,20 @@ class CanBridgeNode(Node):
             self._next_diag = -math.inf
         usable = self.core.measurement_usable(now)
         if self.t0 is None:
-            if usable:
+            if usable and self._graph_ready():
                 self._start(now)
             elif now - self._created > self.setup.options.startup_timeout:
-                self.get_logger().fatal(f"no usable sensor data within {self.setup.options.startup_timeout} s: "
-                                        + "; ".join(str(d) for d in self.core.diagnostics() if d.level >= Level.WARN))
+                why = "; ".join(str(d) for d in self.core.diagnostics() if d.level >= Level.WARN) if not usable \
+                    else f"the graph is not up (node.wait_for {list(self.setup.options.wait_for)})"
+                self.get_logger().fatal(f"the run did not start within {self.setup.options.startup_timeout} s: {why}")
                 self.exit_code = 3
                 self._finish(now)
                 return
-        if usable:
-            self._publish_state()
-        elif self.t0 is not None:
-            self.n_unusable += 1
+        if self.t0 is not None:
+            if usable:
+                self._publish_state()
+            else:
+                self.n_unusable += 1
         if now >= self._next_diag:
             self._publish_diagnostics(now)
         if self.t0 is not None:
@@ -273,10 +277,23 @@ class CanBridgeNode(Node):
             if t >= self.setup.scenario.duration:
                 self._finish(now)
 
+    def _graph_ready(self) -> bool:
+        """``node.wait_for`` ("topic:count": at least count subscribers; scripts/run.py lists the graph's
+        readers) holds."""
+        for w in self.setup.options.wait_for:
+            topic, _, count = w.rpartition(":")
+            if self.count_subscribers(topic) < int(count):
+                return False
+        return True
+
     def _start(self, now: float) -> None:
         self.t0 = now
         for meter in self._meters.values():
             meter.begin(now)
+        if self.core.state == BridgeState.FAULT:   # latched while the graph came up, before any run
+            ok, msg = self.core.reset(now)
+            self.get_logger().warn(f"fault latched before the run started ({self.core.safety.fault_reason}): "
+                                   f"acknowledged at the start: {msg}")
         self.get_logger().info(f"graph ready: usable sensor data on the bus, the run starts "
                                f"({self.setup.scenario.duration:.3g} s, state {self.core.state.name})")
 
