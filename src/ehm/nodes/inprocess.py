@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Mapping, Optional
 
 from ehm.nodes.common import make_executor, parameter_overrides
-from ehm.runner import wait_for_conditions
+from ehm.runner import realtime_wait_for, wait_for_conditions
 from ehm.sim.scenario import scenario_from_mapping
 
 
@@ -38,7 +38,9 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     for name, cls in classes.items():
         opts = {**common, **extra.get(name, {})}
         if name == "actuation":
-            opts.setdefault("wait_for", wait_for_conditions(record is not None, scenario_from_mapping(mapping)))
+            sc = scenario_from_mapping(mapping)
+            waits = wait_for_conditions if sc.mode == "sim" else realtime_wait_for
+            opts.setdefault("wait_for", waits(record is not None, sc))
             opts.setdefault("settle_time", 0.2)
         cfg = {"scenario": dict(mapping), "node": opts}
         nodes[name] = cls(context=context, parameter_overrides=parameter_overrides(cfg))
