@@ -63,6 +63,9 @@ END_ACK_TIMEOUT = 2.0
 #: Prefix of the log line with the run's timing statistics (JSON).
 TIMING_PREFIX = "EHM_CAN_TIMING "
 DIAGNOSTICS_TOPIC = "/diagnostics"
+#: Periods between two looks for a ~/reset request (an executor's wait set costs a fraction of a period
+#: in Python; a reset is answered within 20 ms)
+SERVICE_EVERY = 20
 
 
 def diagnostic_array(ns: int, diagnostics):
@@ -166,6 +169,7 @@ class CanBridgeNode(Node):
         self._k = 0
         self._end_at = math.inf
         self._service_executor = None
+        self._deadline = -math.inf
         self.get_logger().info(
             f"CAN bridge: {cfg.bus.interface}:{cfg.bus.channel}, DBC {cfg.dbc}, sections {self.core.names}, "
             f"command mode {cfg.command_mode}, command timeout {cfg.timeouts.command * 1e3:.0f} ms, "
@@ -198,6 +202,7 @@ class CanBridgeNode(Node):
         if self._loop_t0 is None:
             self._loop_t0 = time.monotonic()
         deadline = self._loop_t0 + self._k * self.dt
+        self._deadline = deadline
         now = time.monotonic()
         if now < deadline:
             time.sleep(deadline - now)
@@ -207,7 +212,8 @@ class CanBridgeNode(Node):
         else:
             self._take_inputs()
             self._tick()
-            self._serve()
+            if self._k % SERVICE_EVERY == 0:
+                self._serve()
         self._k = max(self._k + 1, int((time.monotonic() - self._loop_t0) / self.dt))
 
     def _take_inputs(self) -> None:
@@ -288,8 +294,8 @@ class CanBridgeNode(Node):
 
     def _start(self, now: float) -> None:
         self.t0 = now
-        for meter in self._meters.values():
-            meter.begin(now)
+        for meter in self._meters.values():   # the meter's periods are the loop's: [deadline, deadline + dt)
+            meter.begin(min(now, self._deadline))
         if self.core.state == BridgeState.FAULT:   # latched while the graph came up, before any run
             ok, msg = self.core.reset(now)
             self.get_logger().warn(f"fault latched before the run started ({self.core.safety.fault_reason}): "
