@@ -114,3 +114,10 @@ def test_fifo_permission_is_what_chrt_finds():
     chrt = shutil.which("chrt")
     if chrt:
         assert ok == (subprocess.run([chrt, "-f", "10", "true"], capture_output=True).returncode == 0)
+
+
+def test_over_can_refuses_the_single_process_graph():
+    from ehm.nodes.inprocess import build_graph
+
+    with pytest.raises(ValueError, match="single-process"):
+        build_graph(load_yaml(resolve_path(OVER_CAN)))

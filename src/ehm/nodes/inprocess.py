@@ -26,6 +26,9 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     from ehm.nodes.planner import PlannerNode
     from ehm.nodes.recorder import RecorderNode
 
+    if scenario_from_mapping(mapping).actuation.kind == "can":
+        raise ValueError("a scenario over CAN (actuation.kind: can) runs its bridge node and simulated ECU as "
+                         "processes of their own: run it without --single-process")
     extra = dict(node_options or {})
     common = dict(extra.get("all", {}))
     nodes = {}
