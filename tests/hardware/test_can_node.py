@@ -190,6 +190,19 @@ class NodeRig:
         assert self.spin_until(check, timeout), f"not reached within {timeout} s; stalls {self.stalls}"
         return max(tr.time for tr in self.core.safety.transitions if tr.new == BridgeState.ENABLED)
 
+    def call_reset(self):
+        """Call the bridge's ~/reset service as a remote client does: (success, message)."""
+        from std_srvs.srv import Trigger
+
+        client = self.driver.create_client(Trigger, "/can_bridge/reset")
+        try:
+            assert self.spin_until(client.service_is_ready, 5.0), "no /can_bridge/reset service"
+            future = client.call_async(Trigger.Request())
+            assert self.spin_until(future.done, 5.0), "no answer from /can_bridge/reset"
+            return future.result().success, future.result().message
+        finally:
+            self.driver.destroy_client(client)
+
     def spin(self, seconds):
         self.spin_until(lambda: False, seconds)
 
@@ -376,8 +389,17 @@ def test_corrupted_frames_give_neutral_and_an_error(node_rig):
         late = [v for t, v in rig.monitor.of("Valve_Cylinder") if t > t_fault + rig.core.config.timeouts.command]
         assert late and all(v["Enable"] == 0 and v["Direction"] == "NEUTRAL" for v in late)
         assert_still_running(rig, t_fault)
+        # ~/reset (std_srvs/Trigger) while the frames are still corrupted: refused, naming the cause
+        ok, msg = rig.call_reset()
+        assert not ok and "fault still present" in msg and "Position_Cylinder" in msg, msg
+        # after the fault (ECU time 6 s): good frames again, the reset accepted, the valves live again
+        assert rig.spin_until(lambda: rig.monitor.of("Position_Cylinder")[-1][1] is not None, 5.0)
+        rig.spin(rig.core.config.timeouts.sensor + 0.01)
+        ok, msg = rig.call_reset()
+        assert ok and msg == "fault reset", msg
+        assert rig.spin_until(lambda: rig.core.valves_live, 1.0), rig.core.safety.transitions[-3:]
 
-    with_retries(node_rig, attempt, "--fault", "corrupt_checksum:Position_Cylinder@4.0")
+    with_retries(node_rig, attempt, "--fault", "corrupt_checksum:Position_Cylinder@4.0-6.0")
 
 
 def test_stuck_sensor_gives_neutral_and_an_error(node_rig):

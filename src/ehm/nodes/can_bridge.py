@@ -227,7 +227,8 @@ class CanBridgeNode(Node):
                     cb(taken[0])
 
     def _serve(self) -> None:
-        """Answer a pending ~/reset request (an executor of its own that holds only the service)."""
+        """Answer a pending ~/reset request: an executor of its own for this node (the inputs were taken just
+        before, so it finds the request, at most a message that arrived since, and runs their callbacks)."""
         if self._service_executor is None:
             from rclpy.executors import SingleThreadedExecutor
 
