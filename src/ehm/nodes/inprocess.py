@@ -11,8 +11,8 @@ from pathlib import Path
 from typing import Any, Mapping, Optional
 
 from ehm.nodes.common import make_executor, parameter_overrides
-from ehm.runner import realtime_wait_for, wait_for_conditions
-from ehm.sim.scenario import scenario_from_mapping
+from ehm.sim.schedule import wait_for_conditions
+from ehm.sim.scenario import resolve_scenario, scenario_from_mapping
 
 
 def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, context=None,
@@ -29,6 +29,7 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     if scenario_from_mapping(mapping).actuation.kind == "can":
         raise ValueError("a scenario over CAN (actuation.kind: can) runs its bridge node and simulated ECU as "
                          "processes of their own: run it without --single-process")
+    mapping = resolve_scenario(mapping)   # the nodes receive the run with its files inline
     extra = dict(node_options or {})
     common = dict(extra.get("all", {}))
     nodes = {}
@@ -41,9 +42,7 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     for name, cls in classes.items():
         opts = {**common, **extra.get(name, {})}
         if name == "actuation":
-            sc = scenario_from_mapping(mapping)
-            waits = wait_for_conditions if sc.mode == "sim" else realtime_wait_for
-            opts.setdefault("wait_for", waits(record is not None, sc))
+            opts.setdefault("wait_for", wait_for_conditions(record is not None, scenario_from_mapping(mapping)))
             opts.setdefault("settle_time", 0.2)
         cfg = {"scenario": dict(mapping), "node": opts}
         nodes[name] = cls(context=context, parameter_overrides=parameter_overrides(cfg))
