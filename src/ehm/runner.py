@@ -52,6 +52,18 @@ class RunResult:
         return not self.died and not self.interrupted and self.exit_codes.get("actuation") == 0
 
 
+def realtime_wait_for(record: bool, scenario) -> list[str]:
+    """Subscriber counts the CAN bridge node (in the actuation node's place) waits for before it starts a
+    real-time run: the state's readers (controller, planner, command node) and the plan's and the
+    setpoints' (a node still compiling its kernels would otherwise miss the run's start)."""
+    from ehm.sim.build import build_controller, controller_reads_pressures
+
+    r = 1 if record else 0
+    h = 1 if controller_reads_pressures(build_controller(scenario)) else 0
+    return [f"/ehm/cylinder_states:{3 + r}", f"/ehm/hydraulics:{h + r}", f"/ehm/planned:{1 + r}",
+            f"/ehm/setpoints:{1 + r}"]
+
+
 #: Scheduling niceness per node process. The recorder is outside the lockstep chain: on a busy machine it
 #: yields the CPU to the nodes the tick waits for and catches up from its 10 s keep-last history (a
 #: recorder that falls further behind loses its oldest messages, never slows the control loop).
@@ -150,9 +162,16 @@ class GraphRun:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
                 if node == "actuation" and self.scenario.mode == "sim":
                     opts.setdefault("wait_for", wait_for_conditions(self.record, self.scenario))
+                elif node == "actuation" and self.scenario.actuation.kind == "can":
+                    opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario))
                 cfg = {"scenario": self.resolved, "node": opts}
             f = pdir / f"{node}.yaml"
-            f.write_text(yaml.safe_dump(params_file(node, cfg), sort_keys=False))
+            ros_name = node
+            if self.scenario.actuation.kind == "can":   # the CAN bridge node plays the actuation node
+                from ehm.hardware.launch import role_module
+
+                ros_name = role_module(node, self.scenario)
+            f.write_text(yaml.safe_dump(params_file(ros_name, cfg), sort_keys=False))
             files[node] = f
         return files
 
@@ -165,13 +184,19 @@ class GraphRun:
         env = node_env(self.domain_id)
         py = python_executable()
         pins = pinned_cpus(self.pin)
+        module = {node: node for node in files}
+        if self.scenario.actuation.kind == "can":   # bridge node (+ simulated ECU) in the actuation node's place
+            from ehm.hardware.launch import role_module, start_can_processes
+
+            start_can_processes(self, env, py)
+            module = {node: role_module(node, self.scenario) for node in files}
         for node, f in files.items():
             log = self.out / "logs" / f"{node}.log"
             self.logs[node] = log
             fh = open(log, "wb")  # noqa: SIM115 - closed in stop()
             nice, cpus = NICENESS.get(node, 0), pins.get(node)
             self.procs[node] = subprocess.Popen(
-                [py, "-m", f"ehm.nodes.{node}", "--ros-args", "--params-file", str(f)],
+                [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "--params-file", str(f)],
                 stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True,
                 preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
             fh.close()
