@@ -45,9 +45,9 @@ class ActuationNode(LayerNode):
         self.done = self.finished = False
         self.exit_code, self._last_cmd, self._t0_wall = 0, None, None   # realtime: (command, wall time), start
         self._progress_every = max(1, int(round(PROGRESS_PERIOD / self.dt)))
+        self.gate = StartGate(self, self._publish_state)   # lockstep start; end of the run in both modes
         if self.lockstep:
             self.ticker.max_ticks = DEAD_BATCH
-            self.gate = StartGate(self, self._publish_state)
             self.create_timer(0.02, self._lockstep_watch)
         else:
             self.create_timer(self.dt, self._realtime_tick)
