@@ -448,6 +448,11 @@ class TrajectoryGoalExecutor:
         """'idle', 'executing' or 'canceling'."""
         return "idle" if self._active is None else self._active.phase
 
+    @property
+    def active_end_time(self) -> Optional[float]:
+        """Time [s] of the active goal's last point on the executor's clock (None when idle)."""
+        return None if self._active is None else self._active.motion.end_time
+
     def desired_state(self, t: float):
         """Desired cylinder state (x [m], ẋ [m/s], ẍ [m/s²]) at time ``t`` [s]."""
         self._require_reset()

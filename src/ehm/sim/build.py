@@ -120,6 +120,8 @@ def strokes(plant) -> np.ndarray:
 
 
 def build_source(sc: Scenario, kinematics=None):
+    if sc.command.mode == "trajectory":   # goals: ehm.command.goal_source (needs strokes and bounds)
+        return build_trajectory_source(sc, kinematics)
     from ehm.command import make_setpoint_source
 
     return make_setpoint_source(sc.command.mode, sc.command.params, kinematics)
@@ -145,3 +147,34 @@ def build_controller(sc: Scenario):
     from ehm.control import make_controller
 
     return make_controller(sc.controller.kind, sc.controller.params(), sc.names)
+
+
+def initial_positions(cfg: PlantConfig, kinematics=None) -> np.ndarray:
+    """Cylinder positions [m] at t = 0: initial_position, or the IK of initial_pose (arm)."""
+    if cfg.initial_pose:
+        from ehm.kinematics import ToolPose
+
+        ik = (kinematics or build_kinematics(cfg)).inverse(ToolPose(*cfg.initial_pose))
+        if not ik.reachable:
+            raise ConfigError("plant.initial_pose", f"not reachable: {ik.reason}")
+        return np.asarray(ik.cylinder_positions, dtype=float)
+    return np.asarray(cfg.initial_position, dtype=float)
+
+
+def machine_strokes(cfg: PlantConfig) -> np.ndarray:
+    """Stroke [m] of each cylinder, from the machine file (without building the plant)."""
+    if cfg.kind == "arm":
+        return np.asarray(build_kinematics(cfg).stroke, dtype=float)
+    from ehm.plant import CylinderPlantParams
+
+    return np.array([from_mapping(CylinderPlantParams, plant_mapping(cfg), "plant").geometry.stroke])
+
+
+def build_trajectory_source(sc: Scenario, kinematics=None):
+    """The ``trajectory`` command mode's source (its scheduled goals checked from the initial state)."""
+    from ehm.command.goal_source import build_trajectory_source as build, motion_limits
+
+    with section("plant"):
+        x0 = initial_positions(sc.plant, kinematics)
+        stroke = machine_strokes(sc.plant)
+    return build(sc.command.trajectory, sc.names, stroke, motion_limits(sc), kinematics, x0)

@@ -52,8 +52,24 @@ class CommandLayer:
     def paused(self) -> bool:
         return self._paused_at is not None
 
+    @property
+    def _source_handles_estop(self) -> bool:
+        """A source that holds and refuses goals itself on an e-stop (trajectory goals): its clock runs on."""
+        return bool(getattr(self.source, "handles_estop", False))
+
+    def observe(self, t: float, meas: CylinderMeasurement):
+        """Hand the measured state at time ``t`` [s] to a source that monitors it (trajectory goals:
+        tolerances, feedback, outcomes); returns its feedback, None for the other sources."""
+        observe = getattr(self.source, "observe", None)
+        return None if observe is None else observe(self.source_time(t), meas.position, meas.velocity)
+
     def pause(self, t: float, meas: CylinderMeasurement) -> None:
         """Hold at the measured positions from time ``t`` [s] on (idempotent)."""
+        if self._source_handles_estop:
+            if self._paused_at is None:
+                self._paused_at = float(t)
+                self.source.set_estop(self.source_time(t), True, meas.position)
+            return
         if self._paused_at is None:
             self._paused_at = float(t)
         from ehm.command import Setpoint
@@ -64,6 +80,10 @@ class CommandLayer:
     def resume(self, t: float, meas: CylinderMeasurement) -> None:
         """Continue the source from where it was paused (teleop: from the measured pose)."""
         if self._paused_at is None:
+            return
+        if self._source_handles_estop:
+            self._paused_at = None
+            self.source.set_estop(self.source_time(t), False, meas.position)
             return
         self._offset += float(t) - self._paused_at
         self._paused_at = None
@@ -76,7 +96,7 @@ class CommandLayer:
 
     def tick(self, t: float):
         """The Setpoint for command tick at time ``t`` [s] (the hold setpoint while paused)."""
-        if self._paused_at is not None:
+        if self._paused_at is not None and not self._source_handles_estop:
             return self._hold
         return self.source.sample(self.source_time(t))
 

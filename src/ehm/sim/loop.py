@@ -89,6 +89,7 @@ class ClosedLoop:
                 self.planning.reset(meas)
                 self.control.reset(meas)
             if self.schedule.is_command_tick(k):
+                self.command.observe(tk, meas)   # a source monitoring the state (trajectory goals)
                 sp = self.command.tick(tk)
                 self.planning.set_setpoint(tk, sp)
                 tc.append(tk)

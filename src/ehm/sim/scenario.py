@@ -17,7 +17,7 @@ and from which the offline loop (:mod:`ehm.sim.loop`) builds the same core objec
       initial_position: [0.05]    # cylinder positions at t = 0 [m], or for the arm
       initial_pose: []            #   the tool pose [x, z, pitch] at t = 0 (through the IK)
       seed: 0                     # sensor-noise RNG seed
-    command: {mode: profile, reference_hold: soh, profile: {...}}   # or task: {...} / teleop: {...}
+    command: {mode: profile, reference_hold: soh, profile: {...}}   # or task / teleop / trajectory: {...}
                                   # reference_hold: zoh | foh | soh (ehm.sim.layers.PlanningLayer)
     planner: {v_min: [...], v_max: [...], a_min: [...], a_max: [...], synchronised: false,
               pump_flow_max: null, backend: auto}          # backend: auto | numba | python (ehm.jit)
@@ -115,11 +115,13 @@ class PlantConfig:
 
 @dataclass(frozen=True)
 class CommandConfig:
-    mode: Literal["profile", "task", "teleop"]
+    mode: Literal["profile", "task", "teleop", "trajectory"]
     reference_hold: Literal["zoh", "foh", "soh"] = "soh"
     profile: dict[str, Any] = field(default_factory=dict)
     task: dict[str, Any] = field(default_factory=dict)
     teleop: dict[str, Any] = field(default_factory=dict)
+    #: trajectory goals (FollowJointTrajectory, scheduled goals): ehm.command.goal_source
+    trajectory: dict[str, Any] = field(default_factory=dict)
 
     @property
     def params(self) -> dict:
