@@ -39,6 +39,8 @@ def main(argv=None) -> int:
     ap.add_argument("--drop-seed", type=int, default=0, help="seed of the message-loss injection")
     ap.add_argument("--no-pin", action="store_true",
                     help="do not pin the actuation and controller nodes to a CPU each (pinned by default)")
+    ap.add_argument("--no-description", action="store_true",
+                    help="do not start the description node (/joint_states, /tf, /robot_description, markers)")
     ap.add_argument("--single-process", action="store_true",
                     help="run all nodes in this process on one executor (faster; same results)")
     a = ap.parse_args(argv)
@@ -48,6 +50,7 @@ def main(argv=None) -> int:
                                     executor=a.executor, timeout=a.timeout, show_progress=not a.quiet,
                                     overrides=overrides, domain_id=a.domain_id,
                                     single_process=a.single_process, pin=not a.no_pin,
+                                    description=not a.no_description,
                                     node_options={"all": {"best_effort": a.best_effort, "drop_fraction": a.drop,
                                                           "drop_seed": a.drop_seed}})
     except (ConfigError, ValueError, FileNotFoundError) as exc:

@@ -34,6 +34,9 @@ from ehm.rosparams import params_file
 from ehm.sim.scenario import expand_variants, load_scenario_mapping, scenario_from_mapping
 
 NODES = ("recorder", "command", "planner", "controller", "actuation")
+#: Started beside them unless a run is made without it (outside the lockstep chain, like the recorder):
+#: the machine for ROS tools (/joint_states, /tf, /tf_static, /robot_description, markers).
+TOOL_NODES = ("description",)
 PROGRESS_PREFIX = "EHM_PROGRESS "
 
 
@@ -72,7 +75,7 @@ def wait_for_conditions(record: bool, scenario) -> list[str]:
 #: Scheduling niceness per node process. The recorder is outside the lockstep chain: on a busy machine it
 #: yields the CPU to the nodes the tick waits for and catches up from its 10 s keep-last history (a
 #: recorder that falls further behind loses its oldest messages, never slows the control loop).
-NICENESS = {"recorder": 10}
+NICENESS = {"recorder": 10, "description": 10}
 
 
 def pinned_cpus(pin: bool) -> dict[str, set[int]]:
@@ -131,8 +134,10 @@ class GraphRun:
     """One run of the graph (one variant)."""
 
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
-                 domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True):
+                 domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True,
+                 description: bool = True):
         self.name = name
+        self.description = description
         self.mapping = mapping
         self.scenario = scenario_from_mapping(mapping)
         # validate everything before starting anything: build the run's core objects once (~0.1 s)
@@ -154,7 +159,7 @@ class GraphRun:
         pdir = self.out / "params"
         pdir.mkdir(parents=True, exist_ok=True)
         files = {}
-        for node in NODES:
+        for node in NODES + (TOOL_NODES if self.description else ()):
             if node == "recorder":
                 if not self.record:
                     continue
@@ -324,7 +329,8 @@ class GraphRun:
         if self.domain_id is not None:
             os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
         ok = run_inprocess(self.mapping, res.bag if self.record else None, self.executor,
-                           timeout=timeout or 3600.0, node_options=self.extra, run_name=self.name)
+                           timeout=timeout or 3600.0, node_options=self.extra, run_name=self.name,
+                           description=self.description)
         res.wall_time = time.monotonic() - t0
         res.sim_time = self.scenario.duration if ok else 0.0
         res.exit_codes = {"graph": 0 if ok else 1, "actuation": 0 if ok else 1}
@@ -337,7 +343,8 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
                       record: bool = True, executor: str = "events", timeout: float | None = None,
                       show_progress: bool = True, overrides: dict | None = None,
                       domain_id: int | None = None, single_process: bool = False,
-                      node_options: dict | None = None, pin: bool = True) -> list[RunResult]:
+                      node_options: dict | None = None, pin: bool = True,
+                      description: bool = True) -> list[RunResult]:
     """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>)."""
     from ehm.sim.scenario import deep_merge
 
@@ -355,7 +362,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
     single = len(runs) == 1
     for v in selected:
         g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
-                     domain_id=domain_id, extra_node_options=node_options, pin=pin)
+                     domain_id=domain_id, extra_node_options=node_options, pin=pin, description=description)
         if single_process:
             results.append(g.run_single_process(timeout=timeout))
         else:

@@ -79,6 +79,12 @@ class CommandNode(Node):
         self._t0_wall = None
         if not self.setup.lockstep:
             self.create_timer(1.0 / sc.rates.command, self._realtime_tick)
+        self.goals = None   # trajectory mode: action server and JointTrajectory input (ehm.nodes.goals)
+        if sc.command.mode == "trajectory":
+            from ehm.nodes.goals import GoalInterface
+
+            self.goals = GoalInterface(self, self.layer, self._command_time, self.setup.lockstep,
+                                       1.0 / sc.rates.command)
         self.get_logger().info(f"command layer: mode '{sc.command.mode}' for {self.names}")
 
     def _now(self) -> float:
@@ -86,6 +92,12 @@ class CommandNode(Node):
         if self._t0_wall is None:
             self._t0_wall = time.monotonic()
         return time.monotonic() - self._t0_wall
+
+    def _command_time(self) -> tuple[float, int]:
+        """(t [s], stamp [ns]) of now for goal inputs: the last command tick (lockstep), the run clock."""
+        if self.setup.lockstep:
+            return self._sim_t, round(self._sim_t * 1e9)
+        return self._now(), self.get_clock().now().nanoseconds
 
     def _on_estop(self, msg):
         self.estop = bool(msg.data)
@@ -143,13 +155,19 @@ class CommandNode(Node):
             self.initialised = True
         self._last_meas = meas
         if not self.setup.lockstep:
+            if self.goals is not None:   # real time: every state is monitored
+                self.goals.observe(self._now(), meas)
             return
         k = ns // self.setup.period_ns
         if self.setup.schedule.is_command_tick(k) and k < self.setup.n_ticks:
             t = tick_time(k, self.setup.period_ns)
             self._sim_t = t
             self._estop_transition(t, meas)
+            if self.goals is not None:   # lockstep: the command tick's state, as the offline loop
+                self.goals.observe(t, meas)
             self._publish(ns, self.layer.tick(t))
+            if self.goals is not None:
+                self.goals.settle()
 
     def _publish(self, ns: int, sp) -> None:
         self.pub_sp.publish(joint_state_msg(ns, self.names, sp.position, sp.velocity))
@@ -164,6 +182,8 @@ class CommandNode(Node):
         t = self._now()
         self._estop_transition(t, self._last_meas)
         self._publish(self.get_clock().now().nanoseconds, self.layer.tick(t))
+        if self.goals is not None:
+            self.goals.settle()
 
 
 def main(argv=None) -> int:

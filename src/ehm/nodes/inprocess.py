@@ -16,10 +16,12 @@ from ehm.sim.scenario import scenario_from_mapping
 
 
 def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, context=None,
-                node_options: Optional[Mapping[str, Mapping[str, Any]]] = None, run_name: str = "") -> dict:
+                node_options: Optional[Mapping[str, Mapping[str, Any]]] = None, run_name: str = "",
+                description: bool = False) -> dict:
     """Create command, planner, controller, actuation (and a recorder if ``record``) nodes in-process.
     ``node_options``: {node name or "all": {option: value}} for the ``node:`` section (see NodeOptions).
-    ``run_name`` names the run in the bag's run record (default: the scenario's name)."""
+    ``run_name`` names the run in the bag's run record (default: the scenario's name); ``description``
+    adds the description node (ehm.nodes.description)."""
     from ehm.nodes.actuation import ActuationNode
     from ehm.nodes.command import CommandNode
     from ehm.nodes.controller import ControllerNode
@@ -35,6 +37,10 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
              "run": {"name": run_name or str(mapping.get("name", "")), "scenario": dict(mapping)}}))
     classes = {"command": CommandNode, "planner": PlannerNode, "controller": ControllerNode,
                "actuation": ActuationNode}
+    if description:
+        from ehm.nodes.description import DescriptionNode
+
+        classes = {"description": DescriptionNode, **classes}
     for name, cls in classes.items():
         opts = {**common, **extra.get(name, {})}
         if name == "actuation":
@@ -73,14 +79,15 @@ def spin_graph(nodes: dict, executor: str = "single", context=None, timeout: flo
 
 def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str = "single",
                   timeout: float = 600.0, node_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
-                  run_name: str = "") -> bool:
+                  run_name: str = "", description: bool = False) -> bool:
     """Init rclpy, run the graph of one scenario run in this process, shut down. True if it completed."""
     import rclpy
 
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     try:
-        nodes = build_graph(mapping, record, context=ctx, node_options=node_options, run_name=run_name)
+        nodes = build_graph(mapping, record, context=ctx, node_options=node_options, run_name=run_name,
+                            description=description)
         return spin_graph(nodes, executor, context=ctx, timeout=timeout)
     finally:
         rclpy.shutdown(context=ctx)

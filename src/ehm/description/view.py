@@ -1,0 +1,97 @@
+"""What the description node publishes, and when (no ROS import): the machine's joint states and /tf
+transforms at ``joint_states`` Hz, its markers at ``markers`` Hz, from the measured cylinder states,
+the desired tool pose and the tipping moment. The node only converts the data to messages.
+
+Publication instants are on a grid of the graph's clock (stamps [ns]): a state is published if its stamp
+reached the next grid instant after the last published one, so in lockstep (states every 1 ms, or every
+10 ms at the planner rate) the published stamps are exact multiples of the period.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Optional
+
+NS_PER_S = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class PublishRates:
+    """Section ``publishing`` of ``config/description/visual.yaml``: joint_states, markers [Hz] (> 0)."""
+
+    joint_states: float
+    markers: float
+
+    def validate(self) -> None:
+        for key in ("joint_states", "markers"):
+            v = getattr(self, key)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"'{key}' must be a rate > 0 [Hz], got {v}")
+
+    def __post_init__(self):
+        self.validate()
+
+
+class Grid:
+    """Instants k·period [ns]: :meth:`due` says whether a stamp reached the next one; :meth:`take` moves on."""
+
+    def __init__(self, rate_hz: float):
+        self.period = max(1, int(round(NS_PER_S / float(rate_hz))))
+        self.next = 0
+
+    def due(self, ns: int) -> bool:
+        return ns >= self.next
+
+    def take(self, ns: int) -> None:
+        self.next = (ns // self.period + 1) * self.period
+
+
+class MachineView:
+    """The machine's published state.
+
+    Parameters
+    ----------
+    tree : MachineTree or RigTree
+    markers : MachineMarkers or RigMarkers
+    rates : PublishRates
+    """
+
+    def __init__(self, tree, markers, rates: PublishRates):
+        self.tree, self.marker_builder, self.rates = tree, markers, rates
+        self.joint_grid, self.marker_grid = Grid(rates.joint_states), Grid(rates.markers)
+        self.kinematics = getattr(tree, "kinematics", None)
+        #: the last tipping moment [N m] (HydraulicState.tipping_moment), None before any
+        self.tipping_moment: Optional[float] = None
+
+    def wants_state(self, ns: int) -> bool:
+        return self.joint_grid.due(ns)
+
+    def wants_hydraulics(self, ns: int) -> bool:
+        """A hydraulic state stamped ``ns`` is needed: the last one before the next marker instant."""
+        return ns + self.joint_grid.period >= self.marker_grid.next
+
+    def set_tipping_moment(self, moment: float) -> None:
+        if math.isfinite(moment):
+            self.tipping_moment = float(moment)
+
+    def set_desired_pose(self, pose) -> None:
+        """The desired tool pose (.x, .z [m]) for the desired tool path."""
+        self.marker_builder.update_paths(desired_pose=pose)
+
+    def state(self, ns: int, x, xd, force=None):
+        """For a measured cylinder state stamped ``ns`` [ns] (x [m], ẋ [m/s], forces [N]): (joint states,
+        /tf transforms, markers or None) if due, else None."""
+        if not self.joint_grid.due(ns):
+            return None
+        self.joint_grid.take(ns)
+        js = self.tree.joint_values(x, xd, force)
+        tf = self.tree.transforms(x)
+        if self.kinematics is not None:
+            self.marker_builder.update_paths(measured_pose=self.kinematics.forward(x))
+        markers = None
+        if self.marker_grid.due(ns):
+            self.marker_grid.take(ns)
+            moment = self.tipping_moment if hasattr(self.marker_builder, "state") else None
+            markers = self.marker_builder.markers(x, moment)
+        return js, tf, markers
