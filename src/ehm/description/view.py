@@ -1,6 +1,6 @@
 """What the description node publishes, and when (no ROS import): the machine's joint states and /tf
 transforms at ``joint_states`` Hz, its markers at ``markers`` Hz, from the measured cylinder states,
-the desired tool pose and the tipping moment. The node only converts the data to messages.
+the desired tool pose (the tipping state from the plant model's static moment at the measured pose). The node only converts the data to messages.
 
 Publication instants are on a grid of the graph's clock (stamps [ns]): a state is published if its stamp
 reached the next grid instant after the last published one, so in lockstep (states every 1 ms, or every
@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Optional
-
 NS_PER_S = 1_000_000_000
 
 
@@ -61,19 +59,9 @@ class MachineView:
         self.tree, self.marker_builder, self.rates = tree, markers, rates
         self.joint_grid, self.marker_grid = Grid(rates.joint_states), Grid(rates.markers)
         self.kinematics = getattr(tree, "kinematics", None)
-        #: the last tipping moment [N m] (HydraulicState.tipping_moment), None before any
-        self.tipping_moment: Optional[float] = None
 
     def wants_state(self, ns: int) -> bool:
         return self.joint_grid.due(ns)
-
-    def wants_hydraulics(self, ns: int) -> bool:
-        """A hydraulic state stamped ``ns`` is needed: the last one before the next marker instant."""
-        return ns + self.joint_grid.period >= self.marker_grid.next
-
-    def set_tipping_moment(self, moment: float) -> None:
-        if math.isfinite(moment):
-            self.tipping_moment = float(moment)
 
     def set_desired_pose(self, pose) -> None:
         """The desired tool pose (.x, .z [m]) for the desired tool path."""
@@ -92,6 +80,5 @@ class MachineView:
         markers = None
         if self.marker_grid.due(ns):
             self.marker_grid.take(ns)
-            moment = self.tipping_moment if hasattr(self.marker_builder, "state") else None
-            markers = self.marker_builder.markers(x, moment)
+            markers = self.marker_builder.markers(x)   # tipping: the model's static moment at x
         return js, tf, markers

@@ -10,7 +10,9 @@ Publishes, from the measured cylinder states (lockstep: /ehm/cylinder_states/pla
 - ``/robot_description`` (std_msgs/String, transient local): the URDF generated from the machine YAML
   (velocity limits = the planner's bounds, as a goal may ask);
 - ``/ehm/markers`` (visualization_msgs/MarkerArray): cylinders, payload, the measured and desired tool
-  paths (/ehm/end_effector/desired), the tipping state (/ehm/hydraulics tipping_moment).
+  paths (/ehm/end_effector/desired), the tipping state: the static tipping moment of the plant's model
+  at the measured pose (the same model and value as HydraulicState.tipping_moment, without subscribing
+  the 1 kHz /ehm/hydraulics: every reader of a chain topic costs its publisher a delivery per tick).
 
 Stamps are the states' stamps (sim time in lockstep). The node is outside the lockstep chain: the
 graph never waits for it. Parameters: ``scenario`` and ``node`` as every node, plus ``description:
@@ -141,10 +143,6 @@ class DescriptionNode(Node):
         opts = self.setup.options
         state_topic = TOPICS["planner_rate_states"] if self.setup.lockstep else TOPICS["cylinder_states"]
         decimated_subscription(self, JointState, state_topic, self._on_state, opts, self.view.wants_state)
-        from ehm_msgs.msg import HydraulicState
-
-        decimated_subscription(self, HydraulicState, TOPICS["hydraulics"], self._on_hydraulics, opts,
-                               self.view.wants_hydraulics)
         self.create_subscription(PoseStamped, TOPICS["ee_desired"], self._on_desired, qos(10))
         self.published = 0
         self.get_logger().info(f"description: {len(self.view.tree.links)} links, publishing /joint_states and /tf "
@@ -178,9 +176,6 @@ class DescriptionNode(Node):
 
         vals = [float(v) for v in values]
         return vals if len(vals) == n and all(math.isfinite(v) for v in vals) else None
-
-    def _on_hydraulics(self, msg):
-        self.view.set_tipping_moment(float(msg.tipping_moment))
 
     def _on_desired(self, msg):
         self.view.set_desired_pose(msg.pose.position)
