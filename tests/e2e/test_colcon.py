@@ -31,7 +31,7 @@ pytestmark = [pytest.mark.e2e, pytest.mark.timeout(BUILD_TIMEOUT + 60)]
 
 REPO = Path(__file__).resolve().parents[2]
 VENV = REPO / ".venv"
-NODES = ("command_node", "planner_node", "controller_node", "actuation_node", "recorder_node")
+NODES = ("command_node", "planner_node", "controller_node", "actuation_node", "recorder_node", "description_node")
 
 
 def _venv_python() -> str:

@@ -158,7 +158,10 @@ class GoalInterface:
         log = self.node.get_logger()
         text = f"goal {res.goal_id} {res.status} ({res.error_code.name})" + \
             (f": {res.error_string}" if res.error_string else "")
-        (log.info if res.error_code == ErrorCode.SUCCESSFUL else log.warn)(text)
+        if res.error_code == ErrorCode.SUCCESSFUL:   # one severity per call site (rclpy's logger demands it)
+            log.info(text)
+        else:
+            log.warn(text)
         self._topic_goals.discard(res.goal_id)
         h = self._handles.pop(res.goal_id, None)
         if h is None:
