@@ -174,14 +174,3 @@ class GoalInterface:
         else:
             handle.abort()
         h["future"].set_result(gm.result_of(res))
-
-    def close(self) -> None:
-        """Abort the goals still open (the node is shutting down)."""
-        for gid, h in list(self._handles.items()):
-            try:
-                h["handle"].abort()
-                h["future"].set_result(gm.result_msg(ErrorCode.INVALID_GOAL, "the command node is shutting down"))
-            except Exception:  # noqa: BLE001 - shutting down anyway
-                pass
-        self._handles.clear()
-        self.server.destroy()
