@@ -19,7 +19,9 @@ from ehm.command.trajectory_goal import ErrorCode, TrajectoryGoal, TrajectoryPoi
 from ehm.nodes.common import TOPICS, make_executor, qos, time_to_ns
 from ehm.sim.scenario import deep_merge, load_scenario_mapping
 
-pytestmark = pytest.mark.ros
+# the arm's lockstep graph in one process runs at 0.05–0.3× real time on this shared machine: a test here
+# spins 3–7 s of sim time (≈ 130 s wall at load 12), so the hang guard is above the default 300 s
+pytestmark = [pytest.mark.ros, pytest.mark.timeout(600)]
 SCEN = Path(__file__).resolve().parents[2] / "config" / "scenarios"
 JOINTS = ("boom_joint", "arm_joint", "tilt_joint")
 CYLS = ("boom", "arm", "tilt")
