@@ -144,6 +144,12 @@ class GraphRun:
         from ehm.sim.loop import ClosedLoop
 
         ClosedLoop(self.scenario)
+        if description:   # and the machine description (its files), which the description node builds
+            from ehm.description.view import DescriptionConfig, build_view
+            from ehm.sim import build
+
+            with build.section("description"):
+                build_view(self.scenario, DescriptionConfig().visual)
         self.out = Path(out)
         self.record = record
         self.executor = executor
