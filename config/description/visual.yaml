@@ -25,8 +25,8 @@ markers:
   centre_of_mass_radius: 0.06          # m, the sphere drawn at the centre of mass on the ground
   axle_half_width: 0.7                 # m, half length of the line drawn along the front axle (tipping line)
 # How often the description node publishes (ehm.description.view.PublishRates): /joint_states and /tf,
-# and the MarkerArray, in [Hz] of the graph's clock (sim time in lockstep). In lockstep the states come
-# from /ehm/cylinder_states/planner_rate, so joint_states can be at most the planner rate (100 Hz).
+# and the MarkerArray, in [Hz] of the graph's clock (sim time in lockstep). The states come from
+# /ehm/cylinder_states/planner_rate, so joint_states can be at most the planner rate (100 Hz).
 publishing:
   joint_states: 50.0
   markers: 10.0

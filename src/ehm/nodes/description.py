@@ -1,7 +1,7 @@
 """Description node: the machine for ROS tools (RViz, Foxglove), from the ROS-free :mod:`ehm.description`.
 
-Publishes, from the measured cylinder states (lockstep: /ehm/cylinder_states/planner_rate; real time:
-/ehm/cylinder_states), at the rates of ``config/description/visual.yaml`` (``publishing``):
+Publishes, from the measured cylinder states of the planner ticks (/ehm/cylinder_states/planner_rate, in
+lockstep and in real time), at the rates of ``config/description/visual.yaml`` (``publishing``):
 
 - ``/joint_states`` (sensor_msgs/JointState): every movable joint of the URDF — the arm's revolute
   joints [rad], the cylinders' swings [rad] and rods [m] (the rig: its prismatic joint ``cylinder``),
@@ -105,8 +105,9 @@ class DescriptionNode(Node):
         self.pub_urdf.publish(String(data=self.urdf))
         self.pub_static.publish(TFMessage(transforms=[transform_msg(0, t) for t in self.view.tree.static_transforms()]))
         opts = self.setup.options
-        state_topic = TOPICS["planner_rate_states"] if self.setup.lockstep else TOPICS["cylinder_states"]
-        decimated_subscription(self, JointState, state_topic, self._on_state, opts, self.view.wants_state)
+        # the planner-tick states (100 Hz, lockstep and real time): no reader more on the 1 kHz chain topic
+        decimated_subscription(self, JointState, TOPICS["planner_rate_states"], self._on_state, opts,
+                               self.view.wants_state)
         self.create_subscription(PoseStamped, TOPICS["ee_desired"], self._on_desired, qos(10))
         self.published = 0
         self.get_logger().info(f"description: {len(self.view.tree.links)} links, publishing /joint_states and /tf "
