@@ -143,7 +143,9 @@ def test_a_killed_runner_leaves_no_nodes_behind(tmp_path, sig):
         while time.monotonic() < deadline and not (log.exists() and b"graph ready" in log.read_bytes()):
             time.sleep(0.1)
         assert log.exists() and b"graph ready" in log.read_bytes(), "the run did not start"
-        assert len(_node_pids(out)) == 5
+        from ehm.runner import NODES, TOOL_NODES
+
+        assert len(_node_pids(out)) == len(NODES) + len(TOOL_NODES)   # the graph, the recorder, the description
         p.send_signal(sig)
         p.wait(timeout=30)
         deadline = time.monotonic() + 15
