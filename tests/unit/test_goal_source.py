@@ -81,7 +81,7 @@ def test_estop_is_handled_by_the_source_and_its_clock_runs_on():
     sc = scenario_from_mapping(_mapping())
     kin = build.build_kinematics(sc.plant)
     layer = CommandLayer(build.build_source(sc, kin), kin)
-    x0 = build.initial_positions(sc.plant, kin)
+    x0 = build.initial_position(sc.plant)
     layer.reset(_meas(x0))
     goal = goal_from_mapping({"joint_names": ["boom", "arm", "tilt"],
                               "points": [{"time_from_start": 2.0, "positions": (x0 + 0.02).tolist()}]})

@@ -104,10 +104,18 @@ def build_view(sc, visual_file):
     visual = resolve_path(visual_file)
     limits = motion_limits(sc)
     params = load(MarkerParams, visual, "markers")
-    if sc.plant.kind == "arm":
-        from ehm.description.tree import load_tree
+    if sc.plant.kind == "arm":   # the machine data as the plant reads them (inline in a resolved scenario)
+        from ehm.description.tree import CylinderRatings, MachineTree, VisualParams
+        from ehm.kinematics.geometry import arm_from_mapping
+        from ehm.plant.load_sensing import LoadSensingParams
+        from ehm.sim.scenario import deep_merge
 
-        tree = load_tree(resolve_path(sc.plant.machine), resolve_path(sc.plant.hydraulics), visual, limits)
+        desc = arm_from_mapping(sc.plant.machine_mapping(), sc.plant.machine)
+        data = sc.plant.hydraulics_mapping()
+        hyd = from_mapping(LoadSensingParams, deep_merge(data.get("hydraulics", data), sc.plant.overrides),
+                           "plant.hydraulics")
+        ratings = CylinderRatings.from_hydraulics(hyd, desc.geometry.cylinders).with_planner_velocity(limits)
+        tree = MachineTree(desc, ratings, load(VisualParams, visual, "visual"))
         markers = MachineMarkers(tree, params)
         name = "wheel_loader_arm"
     else:
