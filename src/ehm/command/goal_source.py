@@ -62,6 +62,8 @@ class TrajectoryCommandConfig:
     params_file: str = DEFAULT_PARAMS_FILE
     overrides: dict[str, Any] = field(default_factory=dict)
     goals: tuple[ScheduledGoal, ...] = ()
+    #: the content of ``params_file`` inline (a resolved, self-contained scenario: ehm.sim.scenario)
+    params_data: Optional[dict[str, Any]] = None
 
     def validate(self) -> None:
         ats = [g.at for g in self.goals]
@@ -72,11 +74,23 @@ class TrajectoryCommandConfig:
         """The executor's parameters: the ``trajectory_goal`` section of ``params_file`` + ``overrides``."""
         from ehm.sim.scenario import deep_merge, resolve_path
 
-        path = resolve_path(self.params_file)
-        data = load_yaml(path)
+        path = self.params_file
+        data = self.params_data if self.params_data is not None else load_yaml(resolve_path(path))
         if "trajectory_goal" not in data:
             raise ConfigError("params_file", f"{path} has no section 'trajectory_goal'")
         return from_mapping(TrajectoryGoalParams, deep_merge(data["trajectory_goal"], self.overrides), "overrides")
+
+
+def resolve_trajectory(section: Mapping[str, Any]) -> dict:
+    """The ``command.trajectory`` mapping with its params file's content inline (``params_data``)."""
+    import copy
+
+    from ehm.sim.scenario import resolve_path
+
+    out = copy.deepcopy(dict(section))
+    if out.get("params_data") is None:
+        out["params_data"] = load_yaml(resolve_path(out.get("params_file", DEFAULT_PARAMS_FILE)))
+    return out
 
 
 def goal_from_mapping(data: Mapping[str, Any], key: str = "goal") -> TrajectoryGoal:

@@ -242,6 +242,10 @@ def resolve_scenario(data: Mapping[str, Any]) -> dict:
         plant["hydraulics_data"] = sc.plant.hydraulics_mapping()
     ctrl = out.setdefault("controller", {})
     ctrl["params_data"] = sc.controller.params_data or load_yaml(resolve_path(sc.controller.params_path))
+    if sc.command.mode == "trajectory":   # the goal executor's parameter file too
+        from ehm.command.goal_source import resolve_trajectory
+
+        out["command"]["trajectory"] = resolve_trajectory(out["command"].get("trajectory", {}))
     return out
 
 
@@ -255,6 +259,8 @@ def unresolved(data: Mapping[str, Any]) -> dict:
     for section, key in RESOLVED_KEYS:
         if isinstance(out.get(section), dict):
             out[section].pop(key, None)
+    if isinstance(out.get("command"), dict) and isinstance(out["command"].get("trajectory"), dict):
+        out["command"]["trajectory"].pop("params_data", None)
     return out
 
 
