@@ -45,6 +45,11 @@ class CommandNode(LayerNode):
         self._t0_wall, self._sim_t, self._last_meas, self.initialised = None, 0.0, None, False
         if not self.lockstep:
             self.create_timer(1.0 / sc.rates.command, self._realtime_tick)
+        self.goals = None   # trajectory mode: action server and JointTrajectory input (ehm.nodes.goals)
+        if sc.command.mode == "trajectory":
+            from ehm.nodes.goals import GoalInterface
+
+            self.goals = GoalInterface(self, self.layer, self._command_time, self.lockstep, 1.0 / sc.rates.command)
         self.get_logger().info(f"command layer: mode '{sc.command.mode}' for {self.names}")
 
     def _now(self) -> float:
@@ -53,6 +58,12 @@ class CommandNode(LayerNode):
             return self._sim_t
         self._t0_wall = self._t0_wall or time.monotonic()
         return time.monotonic() - self._t0_wall
+
+    def _command_time(self) -> tuple[float, int]:
+        """(t [s], stamp [ns]) of now for goal inputs: the last command tick (lockstep), the run clock."""
+        if self.lockstep:
+            return self._sim_t, round(self._sim_t * 1e9)
+        return self._now(), self.get_clock().now().nanoseconds
 
     def _estop_transition(self, t: float, meas) -> None:
         change = self.layer.set_estop(t, meas, self.estop)
@@ -93,10 +104,16 @@ class CommandNode(LayerNode):
         self._measured(self.stamp(k), meas)
         self._sim_t = t = self.schedule.time(k)
         self._estop_transition(t, meas)
+        if self.goals is not None:   # lockstep: the command tick's state, as the offline loop
+            self.goals.observe(t, meas)
         self._publish(self.stamp(k), self.layer.tick(t))
+        if self.goals is not None:
+            self.goals.settle()
 
     def _on_state(self, meas, msg) -> None:   # real time: every state
         self._measured(stamp_ns_of(msg), meas)
+        if self.goals is not None:   # real time: every state is monitored
+            self.goals.observe(self._now(), meas)
 
     def _publish(self, ns: int, sp) -> None:
         self.pub_sp.publish(joint_state_msg(ns, self.names, sp.position, sp.velocity))
@@ -110,6 +127,8 @@ class CommandNode(LayerNode):
             t = self._now()
             self._estop_transition(t, self._last_meas)
             self._publish(self.get_clock().now().nanoseconds, self.layer.tick(t))
+            if self.goals is not None:
+                self.goals.settle()
 
 
 def main(argv=None) -> int:

@@ -145,6 +145,8 @@ def strokes(plant) -> np.ndarray:
 
 
 def build_source(sc: Scenario, kinematics=None):
+    if sc.command.mode == "trajectory":   # goals: ehm.command.goal_source (needs strokes and bounds)
+        return build_trajectory_source(sc, kinematics)
     from ehm.command import make_setpoint_source
 
     return make_setpoint_source(sc.command.mode, sc.command.params, kinematics)
@@ -170,3 +172,22 @@ def build_controller(sc: Scenario):
     from ehm.control import make_controller
 
     return make_controller(sc.controller.kind, sc.controller.params(), sc.names)
+
+
+def machine_strokes(cfg: PlantConfig) -> np.ndarray:
+    """Stroke [m] of each cylinder, from the machine file (without building the plant)."""
+    if cfg.kind == "arm":
+        return np.asarray(build_kinematics(cfg).stroke, dtype=float)
+    from ehm.plant import CylinderPlantParams
+
+    return np.array([from_mapping(CylinderPlantParams, plant_mapping(cfg), "plant").geometry.stroke])
+
+
+def build_trajectory_source(sc: Scenario, kinematics=None):
+    """The ``trajectory`` command mode's source (its scheduled goals checked from the initial state)."""
+    from ehm.command.goal_source import build_trajectory_source as build, motion_limits
+
+    with section("plant"):
+        x0 = initial_position(sc.plant)
+        stroke = machine_strokes(sc.plant)
+    return build(sc.command.trajectory, sc.names, stroke, motion_limits(sc), kinematics, x0)
