@@ -47,7 +47,7 @@ if ! stamp_ok requirements "$h"; then
   "$VPY" -m pip install -q --disable-pip-version-check -r "$ROOT/requirements.txt" 2>&1 | grep -v '^WARNING: Location' || true
   "$VPY" -m pip check >/dev/null 2>&1 || true
   # fail loudly if the key imports do not work
-  "$VPY" -c 'import rclpy, numpy, scipy, rosbags, mcap, mcap_ros2, matplotlib, pytest, hypothesis, catkin_pkg' \
+  "$VPY" -c 'import rclpy, numpy, scipy, rosbags, mcap, mcap_ros2, matplotlib, pytest, hypothesis, catkin_pkg, foxglove, websockets, dask, distributed' \
     || { echo "[setup] error: dependency install incomplete" >&2; exit 1; }
   stamp_set requirements "$h"
   rm -f "$STAMPS"/msgs*   # a new ROS install needs a rebuild of the interfaces

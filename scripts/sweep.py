@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Property sweep of the offline loop: scripts/sweep.py [--n 1000] [--seed 0] [--workers 2] [--out bags/sweep].
+"""Property sweep of the offline loop: scripts/sweep.py [--n 1000] [--seed 0] [--workers 2] [--out bags/sweep]
+[--scheduler ADDRESS | --dask] [--resume].
 
 Draws N random scenarios (ehm.sim.sweep.random_scenario: random case, planner bounds, plant parameters,
 ±30 % controller mismatch, force profile, setpoints, 2-4 s), runs each in the offline closed loop (no ROS)
@@ -7,6 +8,10 @@ in parallel, and checks that every run has 0 planner bound violations, bounds in
 configured ones, the pump-flow budget met, chamber pressures inside [cavitation, relief] and no NaN/inf.
 Prints a progress bar (stderr) and a summary table (stdout); writes OUT/summary.json (summary, wall time,
 all results; failing scenarios with their full mapping) and OUT/sweep_histograms.png.
+Each result is appended to OUT/results.jsonl as it comes; --resume continues a killed sweep from it (the
+scenarios it holds are not run again; same final result). --scheduler tcp://HOST:PORT runs the scenarios on
+an existing dask.distributed cluster (its workers must import ehm), --dask (= --scheduler local) on a
+LocalCluster of --workers processes on loopback; the results equal those of the local run (ehm.sim.sweep_exec).
 Exit code 0 if every property held, 1 if any failed, 2 on a usage/config error.
 Reproduce one scenario: ehm.sim.sweep.run_one(seed, index).
 """
@@ -25,21 +30,23 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from ehm.config import ConfigError, load  # noqa: E402
-from ehm.sim.sweep import CASE_KINDS, PROPERTY_KEYS, SweepRanges, run_sweep, summarise  # noqa: E402
+from ehm.sim.sweep import CASE_KINDS, PROPERTY_KEYS, SweepRanges, summarise  # noqa: E402
+from ehm.sim.sweep_exec import LOG_NAME, SweepLogError, run_logged  # noqa: E402
 
 #: Width of the progress bar [characters].
 BAR_WIDTH = 40
 
 
-def progress_bar(stream=sys.stderr):
-    """A ``progress(done, total, result)`` callable drawing a one-line bar with ETA and failure count."""
+def progress_bar(stream=sys.stderr, already: int = 0):
+    """A ``progress(done, total, result)`` callable drawing a one-line bar with ETA and failure count
+    (``already``: results resumed from the log, not counted in the rate)."""
     t0 = time.perf_counter()
     failed = [0]
 
     def progress(done, total, res):
         failed[0] += 0 if res["ok"] else 1
         el = time.perf_counter() - t0
-        eta = el / done * (total - done)
+        eta = el / max(done - already, 1) * (total - done)
         fill = int(BAR_WIDTH * done / total)
         stream.write(f"\r[sweep] |{'#' * fill}{'.' * (BAR_WIDTH - fill)}| {done}/{total} "
                      f"{el:6.1f} s elapsed, ETA {eta:6.1f} s, failed {failed[0]}")
@@ -128,6 +135,12 @@ def main(argv=None) -> int:
     ap.add_argument("--start", type=int, default=0, help="first scenario index (default 0)")
     ap.add_argument("--workers", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--out", default="bags/sweep", help="output directory (default bags/sweep)")
+    ap.add_argument("--scheduler", metavar="ADDRESS",
+                    help="run on the dask.distributed scheduler at ADDRESS (tcp://host:port), or 'local' for a "
+                         "LocalCluster of --workers processes")
+    ap.add_argument("--dask", action="store_true", help="same as --scheduler local")
+    ap.add_argument("--resume", action="store_true",
+                    help=f"continue the sweep in OUT/{LOG_NAME} (same seed and ranges): run only what it lacks")
     ap.add_argument("--ranges", help="YAML file with a 'sweep' section overriding SweepRanges")
     ap.add_argument("--print-ranges", action="store_true", help="print the ranges as YAML and exit")
     a = ap.parse_args(argv)
@@ -143,20 +156,39 @@ def main(argv=None) -> int:
             return 0
         out = Path(a.out)
         out.mkdir(parents=True, exist_ok=True)
+        scheduler = "local" if a.dask and not a.scheduler else a.scheduler
+        backend = {"backend": "dask", "scheduler": scheduler} if scheduler else {"backend": "local"}
+        log_path = out / LOG_NAME
+        already = 0
+        if a.resume and log_path.exists():
+            from ehm.sim.sweep_exec import ResultLog
+
+            with ResultLog(log_path, a.seed, ranges, resume=True) as log:
+                already = sum(1 for i in log.done if a.start <= i < a.start + a.n)
+            print(f"[sweep] resuming: {already} of {a.n} scenarios already in {log_path}", file=sys.stderr)
         t0 = time.perf_counter()
-        results = run_sweep(a.n, a.seed, a.workers, progress=progress_bar(), ranges=ranges, start=a.start)
+        results, _ = run_logged(a.n, a.seed, ranges, log_path=log_path, resume=a.resume, start=a.start,
+                                progress=progress_bar(already=already), workers=a.workers, **backend)
         wall = time.perf_counter() - t0
+    except (ConnectionError, RuntimeError) as exc:
+        print(f"[sweep] error: {exc}", file=sys.stderr)
+        return 2
     except (ConfigError, ValueError) as exc:
         print(f"[sweep] error: {exc}", file=sys.stderr)
         return 2
     summary = summarise(results)
     cpu = sum(r["wall_time"] for r in results)
     summary.update({"seed": a.seed, "start": a.start, "workers": a.workers, "wall_time": wall,
+                    "backend": scheduler and f"dask ({scheduler})" or "local", "resumed": already,
                     "scenario_time_sum": cpu, "simulated_time": sum(r["duration"] for r in results)})
     lines = table_lines(summary)
-    lines += ["", f"wall time {wall:.1f} s on {a.workers} worker(s); sum of per-scenario run times {cpu:.1f} s "
+    where = f"dask scheduler {scheduler}" if scheduler and scheduler != "local" else \
+        f"{a.workers} {'dask LocalCluster ' if scheduler else ''}worker(s)"
+    lines += ["", f"wall time {wall:.1f} s on {where}; sum of per-scenario run times {cpu:.1f} s "
                   f"(parallel speed-up {cpu / wall:.2f}x); simulated {summary['simulated_time']:.0f} s "
                   f"({summary['simulated_time'] / wall:.1f}x real time)"]
+    if already:
+        lines.append(f"{already} scenario(s) resumed from {log_path}: the wall time covers the other {a.n - already}")
     if summary["failed"]:
         lines.append(f"failing (seed {a.seed}) indices: {summary['failed_indices'][:50]}"
                      f"{' ...' if summary['failed'] > 50 else ''}")

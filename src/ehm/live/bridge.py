@@ -1,0 +1,265 @@
+"""The live view's bridge: an rclpy node that serves the ehm graph over the Foxglove WebSocket protocol
+(foxglove-sdk's server, protocol ``foxglove.websocket.v1``).
+
+Channels it advertises:
+
+- every ehm topic (:data:`ehm.nodes.common.TOPIC_TYPES` and the state extensions), forwarded as it is on
+  the wire: encoding ``cdr``, schema ``pkg/msg/Type`` in ``ros2msg`` (the installed ``.msg`` text with
+  its dependencies, as in the bags: :func:`ehm.bag.message_definition`). A topic faster than
+  ``topic_rate`` is forwarded at that rate (its latest message; nothing queues up behind a slow client);
+- ``/ehm/live/tracking`` (JSON, :data:`ehm.live.model.TRACKING_SCHEMA`): the values of the plots
+  (:class:`ehm.live.model.LiveModel`) at ``tracking_rate``;
+- for the arm, ``/ehm/live/scene`` (``foxglove.SceneUpdate``) and ``/ehm/live/tf``
+  (``foxglove.FrameTransforms``) at ``scene_rate`` (:class:`ehm.live.scene.ArmScene`).
+
+Log times are the messages' header stamps (the graph's time: sim time in lockstep, wall time in
+real-time mode); the server broadcasts the latest as its time. The subscriptions are best effort with a
+short queue and taken in batches (a polling node, like the recorder): the bridge never slows the graph.
+Rates are wall-clock rates (what a person can see); the server listens on ``host`` (loopback by default).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+
+from ehm.live.model import SCENE_TOPIC, TF_TOPIC, TRACKING_SCHEMA, TRACKING_TOPIC, LiveModel
+from ehm.nodes.common import TOPIC_TYPES, TOPICS, message_class, stamp_ns
+
+#: Every ehm topic the bridge forwards: the recorded ones and the state extensions.
+LIVE_TOPIC_TYPES = {**{t: ty for t, ty in TOPIC_TYPES.items() if t != TOPICS["clock"]},
+                    TOPICS["planner_rate_states"]: "sensor_msgs/msg/JointState",
+                    TOPICS["state_batches"]: "ehm_msgs/msg/CylinderStateBatch"}
+_UNSTAMPED = {"std_msgs/msg/Bool"}
+
+
+@dataclass(frozen=True)
+class LiveParams:
+    """Section ``live`` of ``config/foxglove/live.yaml``.
+
+    host: address the WebSocket server binds to (127.0.0.1: this machine only). port: its TCP port (0:
+    any free one). topic_rate [Hz]: most messages per second forwarded per ehm topic. tracking_rate,
+    scene_rate [Hz]: rates of the derived channels. poll_period [s]: how often the subscriptions are
+    taken. queue_depth: messages a subscription keeps between takes. message_backlog: messages the server
+    buffers per client (the oldest is dropped when a client reads too slowly).
+    """
+
+    host: str = "127.0.0.1"
+    port: int = 8765
+    topic_rate: float = 50.0
+    tracking_rate: float = 50.0
+    scene_rate: float = 20.0
+    poll_period: float = 0.01
+    queue_depth: int = 100
+    message_backlog: int = 1024
+
+    def validate(self) -> None:
+        if not 0 <= int(self.port) <= 65535:
+            raise ValueError(f"port must be in [0, 65535], got {self.port}")
+        for k in ("topic_rate", "tracking_rate", "scene_rate", "poll_period"):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{k} must be finite and > 0, got {v}")
+        if self.queue_depth < 1 or self.message_backlog < 1:
+            raise ValueError("queue_depth and message_backlog must be >= 1")
+
+    def __post_init__(self):
+        self.validate()
+
+
+class _Throttle:
+    """At most one event per ``period`` [s] of the monotonic clock."""
+
+    def __init__(self, rate: float):
+        self.period = 1.0 / float(rate)
+        self.next = 0.0
+
+    def ready(self, now: float) -> bool:
+        if now < self.next:
+            return False
+        self.next = max(self.next + self.period, now)
+        return True
+
+
+class LiveBridge(Node):
+    """The bridge node. ``scene_for(names)`` returns the :class:`~ehm.live.scene.ArmScene` for the cylinder
+    names the graph publishes (or None: no scene), called once at the first state."""
+
+    def __init__(self, params: LiveParams, scene_for: Optional[Callable] = None, **kwargs):
+        super().__init__("live_bridge", **kwargs)
+        import foxglove
+        from foxglove import Capability, Channel, Context, Schema
+
+        from ehm.bag import message_definition
+
+        self.params = params
+        self.poll_period = params.poll_period
+        self.model = LiveModel()
+        self._scene_for = scene_for
+        self.scene = None
+        self._scene_checked = False
+        self.context = Context()
+        self.server = foxglove.start_server(name="ehm live", host=params.host, port=int(params.port),
+                                            capabilities=[Capability.Time], supported_encodings=["json", "cdr"],
+                                            context=self.context, message_backlog_size=int(params.message_backlog))
+        self.port = self.server.port
+        self.channels = {}
+        self._subs = []
+        q = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=int(params.queue_depth),
+                       reliability=ReliabilityPolicy.BEST_EFFORT)
+        for topic, msgtype in LIVE_TOPIC_TYPES.items():
+            enc, text = message_definition(msgtype)
+            self.channels[topic] = Channel(topic, message_encoding="cdr", context=self.context,
+                                           schema=Schema(name=msgtype, encoding=enc, data=text.encode()))
+            sub = self.create_subscription(message_class(msgtype), topic, lambda _m: None, q, raw=True)
+            self._subs.append((topic, msgtype, sub))
+        self.tracking_channel = Channel(TRACKING_TOPIC, schema=TRACKING_SCHEMA, context=self.context)
+        self.scene_channel = self.tf_channel = None
+        self._throttle = {t: _Throttle(params.topic_rate) for t in LIVE_TOPIC_TYPES}
+        self._pending: dict[str, tuple[int, bytes]] = {}
+        self._tracking_throttle = _Throttle(params.tracking_rate)
+        self._scene_throttle = _Throttle(params.scene_rate)
+        self.graph_ns: Optional[int] = None
+        self.forwarded = 0
+        self.received = 0
+        self.get_logger().info(f"Foxglove WebSocket server on ws://{params.host}:{self.port} "
+                               f"({len(self.channels)} ehm topics)")
+
+    # ---------------------------------------------------------------------------------- inputs
+    def _decode(self, topic: str, msgtype: str, data: bytes, t: int) -> None:
+        m = deserialize_message(data, message_class(msgtype))
+        if topic == TOPICS["cylinder_states"]:
+            self.model.on_state(t, m.name, m.position, m.velocity)
+        elif topic == TOPICS["planned"]:
+            self.model.on_planned(t, m.name, m.position, m.velocity, m.acceleration)
+        elif topic == TOPICS["controller_state"]:
+            self.model.on_controller(m.position_error, m.command, m.saturated)
+        elif topic == TOPICS["valve_commands"]:
+            self.model.on_command(m.command)
+        elif topic == TOPICS["hydraulics"]:
+            self.model.on_hydraulics(m.head_pressure, m.rod_pressure, m.supply_pressure, m.pump_flow,
+                                     m.load_sensing_pressure, m.tipping_moment)
+        elif topic == TOPICS["ee_desired"]:
+            self.model.on_desired_tool(m.pose.position.x, m.pose.position.z)
+
+    _DECODED = {TOPICS[k] for k in ("cylinder_states", "planned", "controller_state", "valve_commands",
+                                     "hydraulics", "ee_desired")}
+
+    def poll(self) -> int:
+        """Take what the subscriptions hold, forward and derive (run_node's polling loop calls this)."""
+        now = time.monotonic()
+        n = 0
+        for topic, msgtype, sub in self._subs:
+            last = None
+            handle = sub.handle
+            with handle:
+                while True:
+                    taken = handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    last = taken[0]
+                    n += 1
+            if last is None:
+                continue
+            t = None if msgtype in _UNSTAMPED else stamp_ns(last)
+            if t is not None and (self.graph_ns is None or t > self.graph_ns):
+                self.graph_ns = t
+            t = t if t is not None else (self.graph_ns or time.time_ns())
+            self._pending[topic] = (t, last)
+            if topic in self._DECODED:
+                try:
+                    self._decode(topic, msgtype, last, t)
+                except Exception as exc:  # noqa: BLE001 - a bad message must not stop the view
+                    self.get_logger().warning(f"{topic}: cannot decode a message ({exc})", throttle_duration_sec=5.0)
+        self.received += n
+        for topic in list(self._pending):
+            if self._throttle[topic].ready(now):
+                t, data = self._pending.pop(topic)
+                self.channels[topic].log(data, log_time=int(t))
+                self.forwarded += 1
+        if self.graph_ns is not None and n:
+            self.server.broadcast_time(int(self.graph_ns))
+        self._derived(now)
+        return n
+
+    # --------------------------------------------------------------------------------- derived
+    def _ensure_scene(self) -> None:
+        if self._scene_checked or not self.model.names:
+            return
+        self._scene_checked = True
+        if self._scene_for is None:
+            return
+        try:
+            self.scene = self._scene_for(self.model.names)
+        except Exception as exc:  # noqa: BLE001 - the topics are still worth serving
+            self.get_logger().error(f"no 3D scene: {exc}")
+            self.scene = None
+        if self.scene is not None:
+            from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
+
+            self.scene_channel = SceneUpdateChannel(SCENE_TOPIC, context=self.context)
+            self.tf_channel = FrameTransformsChannel(TF_TOPIC, context=self.context)
+            self.get_logger().info(f"3D scene of the arm on {SCENE_TOPIC}, transforms on {TF_TOPIC}")
+
+    def _derived(self, now: float) -> None:
+        m = self.model
+        if m.positions is None:
+            return
+        self._ensure_scene()
+        if self.scene is not None and self._scene_throttle.ready(now):
+            x = m.positions
+            try:
+                m.tipping = self.scene.tipping(x, m.tipping_moment)
+                self.scene.offer_tool_poses(self.scene.tool_tip(x), m.desired_tool)
+                if self.scene_channel.has_sinks():
+                    self.scene_channel.log(self.scene.update(x, m.state_ns, m.tipping_moment), log_time=m.state_ns)
+                if self.tf_channel.has_sinks():
+                    self.tf_channel.log(self.scene.frame_transforms(x, m.state_ns), log_time=m.state_ns)
+            except ValueError as exc:
+                self.get_logger().warning(f"scene: {exc}", throttle_duration_sec=5.0)
+        if self._tracking_throttle.ready(now):
+            msg = m.tracking()
+            if msg is not None:
+                self.tracking_channel.log(msg, log_time=m.state_ns)
+
+    def close(self) -> None:
+        self.get_logger().info(f"live view closed: {self.received} messages received, {self.forwarded} forwarded")
+        self.server.stop()
+
+
+def scene_from_scenario(mapping) -> Callable:
+    """``scene_for(names)`` for a scenario mapping: the arm's scene from its machine and hydraulics files
+    (None for the rig)."""
+    from ehm.sim.scenario import scenario_from_mapping
+
+    sc = scenario_from_mapping(mapping)
+
+    def scene_for(names):
+        if sc.plant.kind != "arm":
+            return None
+        from ehm.live.scene import load_scene
+
+        return load_scene(sc.plant.machine, sc.plant.hydraulics, planner=sc.planner)
+
+    return scene_for
+
+
+#: The arm's files used when no scenario is given and the graph publishes the arm's cylinders.
+DEFAULT_ARM = ("config/machine/wheel_loader_arm.yaml", "config/machine/wheel_loader_hydraulics.yaml")
+
+
+def default_scene(names):
+    """The default arm's scene if ``names`` are the arm's cylinders, else None."""
+    from ehm.kinematics import ARM_CYLINDER_NAMES
+
+    if tuple(names) != tuple(ARM_CYLINDER_NAMES):
+        return None
+    from ehm.live.scene import load_scene
+
+    return load_scene(*DEFAULT_ARM)
