@@ -3,7 +3,8 @@
 processes) and record it: scripts/run.py config/scenarios/case1_constrained.yaml [--out bags/NAME].
 
 Bags (rosbag2 directory, MCAP) go to <out>/<variant>/bag (or <out>/bag for a scenario without variants);
-node parameters and logs sit next to them. Exit code: 0 if every run completed and no node died.
+node parameters and logs sit next to them. With --live PORT the graph is served live in Foxglove on
+ws://127.0.0.1:PORT while it runs (scripts/live.py; layout config/foxglove/ehm_live_layout.json). Exit code: 0 if every run completed and no node died.
 """
 
 from __future__ import annotations
@@ -41,7 +42,28 @@ def main(argv=None) -> int:
                     help="do not pin the actuation and controller nodes to a CPU each (pinned by default)")
     ap.add_argument("--single-process", action="store_true",
                     help="run all nodes in this process on one executor (faster; same results)")
+    ap.add_argument("--live", type=int, metavar="PORT",
+                    help="serve the graph live in Foxglove on ws://127.0.0.1:PORT (0: any free port; scripts/live.py)")
     a = ap.parse_args(argv)
+    live = None
+    if a.live is not None:
+        from ehm.live.process import LiveProcess
+
+        try:
+            live = LiveProcess(a.live, scenario=a.scenario, domain_id=a.domain_id)
+        except RuntimeError as exc:
+            print(f"[run] error: {exc}", file=sys.stderr)
+            return 2
+        print(f"[run] live view: open {live.url} in Foxglove (layout config/foxglove/ehm_live_layout.json)",
+              flush=True)
+    try:
+        return _run(a)
+    finally:
+        if live is not None:
+            live.stop()
+
+
+def _run(a) -> int:
     overrides = {"duration": a.duration} if a.duration else None
     try:
         results = run_scenario_file(a.scenario, out=a.out, variants=a.variant, record=not a.no_record,

@@ -104,10 +104,10 @@ class LiveBridge(Node):
         self._scene_for = scene_for
         self.scene = None
         self._scene_checked = False
-        self.context = Context()
+        self.fg_context = Context()
         self.server = foxglove.start_server(name="ehm live", host=params.host, port=int(params.port),
                                             capabilities=[Capability.Time], supported_encodings=["json", "cdr"],
-                                            context=self.context, message_backlog_size=int(params.message_backlog))
+                                            context=self.fg_context, message_backlog_size=int(params.message_backlog))
         self.port = self.server.port
         self.channels = {}
         self._subs = []
@@ -115,11 +115,11 @@ class LiveBridge(Node):
                        reliability=ReliabilityPolicy.BEST_EFFORT)
         for topic, msgtype in LIVE_TOPIC_TYPES.items():
             enc, text = message_definition(msgtype)
-            self.channels[topic] = Channel(topic, message_encoding="cdr", context=self.context,
+            self.channels[topic] = Channel(topic, message_encoding="cdr", context=self.fg_context,
                                            schema=Schema(name=msgtype, encoding=enc, data=text.encode()))
             sub = self.create_subscription(message_class(msgtype), topic, lambda _m: None, q, raw=True)
             self._subs.append((topic, msgtype, sub))
-        self.tracking_channel = Channel(TRACKING_TOPIC, schema=TRACKING_SCHEMA, context=self.context)
+        self.tracking_channel = Channel(TRACKING_TOPIC, schema=TRACKING_SCHEMA, context=self.fg_context)
         self.scene_channel = self.tf_channel = None
         self._throttle = {t: _Throttle(params.topic_rate) for t in LIVE_TOPIC_TYPES}
         self._pending: dict[str, tuple[int, bytes]] = {}
@@ -203,8 +203,8 @@ class LiveBridge(Node):
         if self.scene is not None:
             from foxglove.channels import FrameTransformsChannel, SceneUpdateChannel
 
-            self.scene_channel = SceneUpdateChannel(SCENE_TOPIC, context=self.context)
-            self.tf_channel = FrameTransformsChannel(TF_TOPIC, context=self.context)
+            self.scene_channel = SceneUpdateChannel(SCENE_TOPIC, context=self.fg_context)
+            self.tf_channel = FrameTransformsChannel(TF_TOPIC, context=self.fg_context)
             self.get_logger().info(f"3D scene of the arm on {SCENE_TOPIC}, transforms on {TF_TOPIC}")
 
     def _derived(self, now: float) -> None:
