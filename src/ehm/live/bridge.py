@@ -30,6 +30,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
 from ehm.live.model import SCENE_TOPIC, TF_TOPIC, TRACKING_SCHEMA, TRACKING_TOPIC, LiveModel
+from ehm.live.scene import DEFAULT_ARM, default_scene, scene_from_scenario  # noqa: F401 (re-exported)
 from ehm.nodes.common import TOPIC_TYPES, TOPICS, message_class, stamp_ns
 
 #: Every ehm topic the bridge forwards: the recorded ones and the state extensions.
@@ -231,35 +232,3 @@ class LiveBridge(Node):
     def close(self) -> None:
         self.get_logger().info(f"live view closed: {self.received} messages received, {self.forwarded} forwarded")
         self.server.stop()
-
-
-def scene_from_scenario(mapping) -> Callable:
-    """``scene_for(names)`` for a scenario mapping: the arm's scene from its machine and hydraulics files
-    (None for the rig)."""
-    from ehm.sim.scenario import scenario_from_mapping
-
-    sc = scenario_from_mapping(mapping)
-
-    def scene_for(names):
-        if sc.plant.kind != "arm":
-            return None
-        from ehm.live.scene import load_scene
-
-        return load_scene(sc.plant.machine, sc.plant.hydraulics, planner=sc.planner)
-
-    return scene_for
-
-
-#: The arm's files used when no scenario is given and the graph publishes the arm's cylinders.
-DEFAULT_ARM = ("config/machine/wheel_loader_arm.yaml", "config/machine/wheel_loader_hydraulics.yaml")
-
-
-def default_scene(names):
-    """The default arm's scene if ``names`` are the arm's cylinders, else None."""
-    from ehm.kinematics import ARM_CYLINDER_NAMES
-
-    if tuple(names) != tuple(ARM_CYLINDER_NAMES):
-        return None
-    from ehm.live.scene import load_scene
-
-    return load_scene(*DEFAULT_ARM)

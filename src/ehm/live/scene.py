@@ -17,7 +17,7 @@ Everything is drawn in ``base_link``. :class:`ArmScene` keeps the tool paths bet
 from __future__ import annotations
 
 import math
-from typing import Optional, Sequence
+from typing import Callable, Optional, Sequence
 
 import numpy as np
 
@@ -176,3 +176,31 @@ def load_scene(machine, hydraulics, visual="config/description/visual.yaml", pla
     from ehm.description.tree import load_tree
 
     return ArmScene(load_tree(machine, hydraulics, visual, planner), load(MarkerParams, visual, "markers"))
+
+
+def scene_from_scenario(mapping) -> Callable:
+    """``scene_for(names)`` for a scenario mapping: the arm's scene from its machine and hydraulics files
+    (None for the rig)."""
+    from ehm.sim.scenario import scenario_from_mapping
+
+    sc = scenario_from_mapping(mapping)
+
+    def scene_for(names):
+        if sc.plant.kind != "arm":
+            return None
+        return load_scene(sc.plant.machine, sc.plant.hydraulics, planner=sc.planner)
+
+    return scene_for
+
+
+#: The arm's files used when no scenario is given and the graph publishes the arm's cylinders.
+DEFAULT_ARM = ("config/machine/wheel_loader_arm.yaml", "config/machine/wheel_loader_hydraulics.yaml")
+
+
+def default_scene(names):
+    """The default arm's scene if ``names`` are the arm's cylinders, else None."""
+    from ehm.kinematics import ARM_CYLINDER_NAMES
+
+    if tuple(names) != tuple(ARM_CYLINDER_NAMES):
+        return None
+    return load_scene(*DEFAULT_ARM)
