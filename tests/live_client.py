@@ -13,6 +13,8 @@ import json
 import struct
 import time
 
+from websockets.exceptions import ConnectionClosed
+
 SUBPROTOCOLS = ("foxglove.sdk.v1", "foxglove.websocket.v1")
 OP_MESSAGE_DATA = 0x01
 OP_TIME = 0x02
@@ -35,7 +37,7 @@ class FoxgloveClient:
         from websockets.sync.client import connect
 
         self.ws = connect(url, subprotocols=list(subprotocols), open_timeout=timeout, max_size=None, compression=None,
-                          proxy=None)   # loopback: never through a proxy of the environment
+                          proxy=None, legacy=True)   # loopback: never through a proxy of the environment
         self.subprotocol = self.ws.subprotocol
         self.server_info = None
         self.channels: dict[int, dict] = {}     # channel id -> advertisement
@@ -43,7 +45,9 @@ class FoxgloveClient:
         self._subs: dict[int, int] = {}         # subscription id -> channel id
         self._decoders: dict[int, object] = {}
         self.time_ns = None
+        self.closed = False                     # the server closed the connection
         self.messages: dict[str, list] = {}     # topic -> [(log_time ns, decoded)]
+        self.received_at: dict[str, list] = {}  # topic -> [time.monotonic() at receipt]
 
     def close(self):
         self.ws.close()
@@ -84,6 +88,7 @@ class FoxgloveClient:
                 return
             topic = self.channels[cid]["topic"] if cid in self.channels else str(cid)
             self.messages.setdefault(topic, []).append((t, self._decoders[sub](bytes(data[13:]))))
+            self.received_at.setdefault(topic, []).append(time.monotonic())
         elif op == OP_TIME:
             (self.time_ns,) = struct.unpack_from("<Q", data, 1)
 
@@ -98,10 +103,18 @@ class FoxgloveClient:
                 m = self.ws.recv(timeout=left)
             except TimeoutError:
                 return
+            except ConnectionClosed:
+                self.closed = True
+                return
             if isinstance(m, str):
                 self._handle_text(m)
             else:
                 self._handle_binary(m)
+
+    def wall_span(self, topic: str) -> float:
+        """Seconds between the first and the last message of ``topic`` as this client received them."""
+        ts = self.received_at.get(topic, [])
+        return ts[-1] - ts[0] if len(ts) > 1 else 0.0
 
     def wait_for_topics(self, topics, timeout: float) -> set:
         """Read until every topic is advertised (returns the missing ones at the timeout)."""

@@ -48,9 +48,24 @@ def test_tracking_error_uses_the_planned_sample_continued_to_the_state_time():
     assert tr["timestamp"] == {"sec": 1, "nsec": 7_000_000}
     assert tr["planned_mm"][0] == pytest.approx(1e3 * xp, rel=1e-12)
     assert tr["error_mm"][0] == pytest.approx(1e3 * (0.2006 - xp), rel=1e-9)
-    # a state older than the planner sample uses the sample itself (no extrapolation backwards)
+    assert tr["planned_age_ms"] == pytest.approx(7.0)
+    # a newer sample arrives before the state it is paired with: the state keeps the sample before it
+    m.on_planned(1_010_000_000, ["c"], [0.3], [0.0], [0.0])
+    assert m.tracking()["planned_mm"][0] == pytest.approx(1e3 * xp, rel=1e-12)
+    m.on_state(1_012_000_000, ["c"], [0.3], [])
+    assert m.tracking()["error_mm"][0] == pytest.approx(0.0, abs=1e-9)
+    # a state older than every sample has no planned value (no extrapolation backwards)
     m.on_state(999_000_000, ["c"], [0.2], [])
-    assert m.tracking()["error_mm"][0] == pytest.approx(0.0, abs=1e-12)
+    assert "error_mm" not in m.tracking()
+
+
+def test_tracking_sends_nan_as_null():
+    m = LiveModel()
+    m.on_state(0, ["c"], [0.1])
+    m.on_controller([math.nan], [0.0], [False])
+    tr = m.tracking()
+    assert tr["controller_error_mm"] == [None]
+    json.dumps(tr, allow_nan=False)
 
 
 def test_tracking_converts_pressures_flows_and_keeps_the_tipping_state(scene):

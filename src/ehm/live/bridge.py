@@ -133,6 +133,12 @@ class LiveBridge(Node):
                                f"({len(self.channels)} ehm topics)")
 
     # ---------------------------------------------------------------------------------- inputs
+    def _decode_safely(self, topic: str, msgtype: str, data: bytes) -> None:
+        try:
+            self._decode(topic, msgtype, data, stamp_ns(data) or 0)
+        except Exception as exc:  # noqa: BLE001 - a bad message must not stop the view
+            self.get_logger().warning(f"{topic}: cannot decode a message ({exc})", throttle_duration_sec=5.0)
+
     def _decode(self, topic: str, msgtype: str, data: bytes, t: int) -> None:
         m = deserialize_message(data, message_class(msgtype))
         if topic == TOPICS["cylinder_states"]:
@@ -149,6 +155,8 @@ class LiveBridge(Node):
         elif topic == TOPICS["ee_desired"]:
             self.model.on_desired_tool(m.pose.position.x, m.pose.position.z)
 
+    #: Topics of which every message is decoded (the planner samples the tracking error pairs states with).
+    _EVERY = {TOPICS["planned"]}
     _DECODED = {TOPICS[k] for k in ("cylinder_states", "planned", "controller_state", "valve_commands",
                                      "hydraulics", "ee_desired")}
 
@@ -174,10 +182,7 @@ class LiveBridge(Node):
             t = t if t is not None else (self.graph_ns or time.time_ns())
             self._pending[topic] = (t, last)
             if topic in self._DECODED:
-                try:
-                    self._decode(topic, msgtype, last, t)
-                except Exception as exc:  # noqa: BLE001 - a bad message must not stop the view
-                    self.get_logger().warning(f"{topic}: cannot decode a message ({exc})", throttle_duration_sec=5.0)
+                self._decode_safely(topic, msgtype, last)
         self.received += n
         for topic in list(self._pending):
             if self._throttle[topic].ready(now):
