@@ -202,9 +202,11 @@ def test_live_script_serves_a_realtime_graph_already_running(tmp_path):
         while time.monotonic() < deadline and not (log.exists() and b"EHM_PROGRESS" in log.read_bytes()):
             time.sleep(0.1)
         assert log.exists() and b"EHM_PROGRESS" in log.read_bytes(), "the real-time graph did not start"
-        def enough():
-            return p.poll() is not None or (len(c_box[0].messages.get("/ehm/cylinder_states", [])) >= 20 and
-                                            all(len(c_box[0].messages.get(t, [])) >= 5 for t in SUBSCRIBED))
+        def enough():   # 2 s of graph time and a few messages of every channel
+            got = c_box[0].messages
+            st = got.get("/ehm/cylinder_states", [])
+            return p.poll() is not None or (len(st) > 1 and st[-1][0] - st[0][0] >= 2_000_000_000 and
+                                            all(len(got.get(t, [])) >= 5 for t in SUBSCRIBED))
 
         with LiveProcess(0, scenario=str(scen), echo=None) as live:
             c_box = [None]
@@ -216,7 +218,7 @@ def test_live_script_serves_a_realtime_graph_already_running(tmp_path):
         msgs = c.messages["/ehm/cylinder_states"]
         assert len(msgs) >= 10
         t_graph = (msgs[-1][0] - msgs[0][0]) * 1e-9
-        assert t_graph > 1.0
+        assert t_graph >= 2.0
         assert 0.5 <= t_graph / c.wall_span("/ehm/cylinder_states") <= 1.5
     finally:
         _kill(p)
