@@ -127,7 +127,7 @@ def test_local_cluster_gives_the_local_result(tmp_path, ranges, local_results):
 
 def test_workers_without_ehm_are_a_clear_error(tmp_path, ranges, cluster, monkeypatch):
     """A scheduler whose workers cannot import ehm: the sweep says so instead of failing every scenario."""
-    # run the probe the sweep runs, on a worker made to fail the import (its ehm hidden from sys.modules)
+    # the probe the sweep sends first, replaced by one that fails the way a worker without ehm does
     from distributed import Client
 
     from ehm.sim import sweep_exec
@@ -139,4 +139,4 @@ def test_workers_without_ehm_are_a_clear_error(tmp_path, ranges, cluster, monkey
         monkeypatch.setattr(sweep_exec, "_probe_worker", broken_probe)
         with pytest.raises(RuntimeError, match="cannot import ehm"):
             list(sweep_exec.iter_results(SEED, [0], backend="dask", scheduler=cluster))
-        assert c.scheduler_info()["workers"]        # the cluster is still there
+        assert c.submit(sum, [1, 2], pure=False).result(timeout=60) == 3   # the cluster is still usable

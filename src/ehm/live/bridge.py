@@ -235,5 +235,9 @@ class LiveBridge(Node):
                 self.tracking_channel.log(msg, log_time=m.state_ns)
 
     def close(self) -> None:
-        self.get_logger().info(f"live view closed: {self.received} messages received, {self.forwarded} forwarded")
+        import resource
+
+        ru = resource.getrusage(resource.RUSAGE_SELF)
+        self.get_logger().info(f"live view closed: {self.received} messages received, {self.forwarded} forwarded, "
+                               f"{ru.ru_utime + ru.ru_stime:.1f} s CPU")
         self.server.stop()

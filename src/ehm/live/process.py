@@ -64,7 +64,7 @@ class LiveProcess:
                 self.port = int(m.group(2))
                 self.url = f"ws://{m.group(1)}:{self.port}"
                 self._ready.set()
-            if self._echo is not None and ("error" in line.lower() or m):
+            if self._echo is not None and ("error" in line.lower() or m or "live view closed" in line):
                 print(f"[live] {line}", file=self._echo, flush=True)
 
     def alive(self) -> bool:
