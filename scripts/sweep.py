@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from ehm.config import ConfigError, load  # noqa: E402
 from ehm.sim.sweep import CASE_KINDS, PROPERTY_KEYS, SweepRanges, summarise  # noqa: E402
-from ehm.sim.sweep_exec import LOG_NAME, SweepLogError, run_logged  # noqa: E402
+from ehm.sim.sweep_exec import LOG_NAME, run_logged  # noqa: E402
 
 #: Width of the progress bar [characters].
 BAR_WIDTH = 40

@@ -77,7 +77,7 @@ class ResultLog:
         self.header = {"ehm_sweep": LOG_VERSION, "seed": int(seed), "ranges": ranges_mapping(ranges)}
         self.done: dict[int, dict] = {}
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        if resume and self.path.exists() and self.path.stat().st_size > 0:
+        if resume and self.path.exists() and b"\n" in self.path.read_bytes()[:1 << 20]:   # a complete header
             self._load()
             self._fh = open(self.path, "a", encoding="utf-8")  # noqa: SIM115 - closed in close()
         else:
