@@ -4,7 +4,8 @@ processes) and record it: scripts/run.py config/scenarios/case1_constrained.yaml
 
 Bags (rosbag2 directory, MCAP) go to <out>/<variant>/bag (or <out>/bag for a scenario without variants);
 node parameters and logs sit next to them. With --live PORT the graph is served live in Foxglove on
-ws://127.0.0.1:PORT while it runs (scripts/live.py; layout config/foxglove/ehm_live_layout.json). Exit code: 0 if every run completed and no node died.
+ws://127.0.0.1:PORT while it runs (scripts/live.py; layout config/foxglove/ehm_live_layout.json).
+Exit code: 0 if every run completed and no node died.
 """
 
 from __future__ import annotations
