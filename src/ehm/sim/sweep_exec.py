@@ -149,18 +149,38 @@ def _run_one_star(args) -> dict:
     return run_one(*args)
 
 
-def _iter_local(seed: int, indices: Sequence[int], ranges: SweepRanges, workers: int,
-                start_method: str = "spawn") -> Iterator[dict]:
-    tasks = [(int(seed), int(i), ranges) for i in indices]
-    if workers == 1:
-        yield from map(_run_one_star, tasks)
-        return
-    pool = mp.get_context(start_method).Pool(int(workers))
-    try:
-        yield from pool.imap_unordered(_run_one_star, tasks, chunksize=1)
-    finally:
-        pool.terminate()
-        pool.join()
+class LocalBackend:
+    """A ``multiprocessing`` pool of ``workers`` processes (1: this process), kept open between calls of
+    :meth:`results` (a context manager)."""
+
+    def __init__(self, workers: int = 1, start_method: str = "spawn"):
+        self.workers = int(workers)
+        self._pool = mp.get_context(start_method).Pool(self.workers) if self.workers > 1 else None
+
+    def results(self, seed: int, indices: Sequence[int], ranges: SweepRanges) -> Iterator[dict]:
+        tasks = [(int(seed), int(i), ranges) for i in indices]
+        if self._pool is None:
+            return map(_run_one_star, tasks)
+        return self._pool.imap_unordered(_run_one_star, tasks, chunksize=1)
+
+    def warm(self, seed: int, index: int, ranges: SweepRanges) -> None:
+        """Run scenario ``index`` once in every worker (imports, numba caches) and drop the results."""
+        if self._pool is None:
+            run_one(seed, index, ranges)
+        else:
+            self._pool.map(_run_one_star, [(int(seed), int(index), ranges)] * self.workers, chunksize=1)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def _probe_worker() -> str:
@@ -171,45 +191,92 @@ def _probe_worker() -> str:
     return os.path.dirname(ehm.__file__)
 
 
-def _local_cluster(workers: int):
-    from distributed import LocalCluster
+class DaskBackend:
+    """A ``dask.distributed`` client of the scheduler at ``scheduler`` or, for ``"local"``, of a LocalCluster
+    of ``workers`` single-threaded worker processes on loopback (a context manager).
 
-    return LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None, worker_dashboard_address=None)
+    Raises
+    ------
+    ConnectionError
+        The scheduler cannot be reached, or has no worker, within :data:`CONNECT_TIMEOUT`.
+    RuntimeError
+        Its workers cannot import ehm.
+    """
 
-
-def _iter_dask(seed: int, indices: Sequence[int], ranges: SweepRanges, scheduler: str,
-               workers: int) -> Iterator[dict]:
-    try:
-        from distributed import Client, as_completed
-    except ImportError as exc:   # pragma: no cover - setup.sh installs it
-        raise RuntimeError(f"the dask backend needs dask.distributed (scripts/setup.sh installs it): {exc}") from None
-    cluster = _local_cluster(workers) if scheduler == "local" else None
-    try:
+    def __init__(self, scheduler: str = "local", workers: int = 1):
         try:
-            client = Client(cluster if cluster is not None else scheduler, timeout=CONNECT_TIMEOUT)
-        except OSError as exc:
-            raise ConnectionError(f"cannot reach the dask scheduler at {scheduler!r}: {exc}") from None
+            from distributed import Client, LocalCluster
+        except ImportError as exc:   # pragma: no cover - setup.sh installs it
+            raise RuntimeError(f"the dask backend needs dask.distributed (scripts/setup.sh installs it): {exc}") \
+                from None
+        self.cluster = self.client = None
         try:
-            if not client.scheduler_info().get("workers"):
-                client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+            if scheduler == "local":
+                self.cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
+                                            host="127.0.0.1", dashboard_address=None, worker_dashboard_address=None)
             try:
-                client.submit(_probe_worker, pure=False).result(timeout=60)
+                self.client = Client(self.cluster if self.cluster is not None else scheduler, timeout=CONNECT_TIMEOUT)
+            except OSError as exc:
+                raise ConnectionError(f"cannot reach the dask scheduler at {scheduler!r}: {exc}") from None
+            try:
+                self.client.wait_for_workers(1, timeout=CONNECT_TIMEOUT)
+            except TimeoutError:
+                raise ConnectionError(f"the dask scheduler at {scheduler!r} has no worker") from None
+            try:
+                self.client.submit(_probe_worker, pure=False).result(timeout=60)
             except ImportError as exc:
                 raise RuntimeError(f"the dask workers cannot import ehm ({exc}): install it in the workers' "
                                    f"environment (pip install -e <repository>)") from None
-            futures = client.map(run_one, [int(seed)] * len(indices), [int(i) for i in indices],
-                                 ranges=ranges, pure=False)
-            try:
-                for fut in as_completed(futures):
-                    yield fut.result()
-            finally:
-                client.cancel(futures)
+        except BaseException:
+            self.close()
+            raise
+
+    def results(self, seed: int, indices: Sequence[int], ranges: SweepRanges) -> Iterator[dict]:
+        from distributed import as_completed
+
+        futures = self.client.map(run_one, [int(seed)] * len(indices), [int(i) for i in indices],
+                                  ranges=ranges, pure=False)
+        try:
+            for fut in as_completed(futures):
+                yield fut.result()
         finally:
-            client.close()
-    finally:
-        if cluster is not None:
-            cluster.close()
+            self.client.cancel(futures)
+
+    def warm(self, seed: int, index: int, ranges: SweepRanges) -> None:
+        """Run scenario ``index`` once on every worker (imports, numba caches) and drop the results."""
+        self.client.run(run_one, int(seed), int(index), ranges)
+
+    def close(self) -> None:
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        if self.cluster is not None:
+            self.cluster.close()
+            self.cluster = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def open_backend(backend: str = "local", workers: int = 1, scheduler: str = "local"):
+    """A :class:`LocalBackend` or :class:`DaskBackend` (arguments as :func:`iter_results`)."""
+    if int(workers) < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    if backend == "local":
+        return LocalBackend(int(workers))
+    if backend == "dask":
+        if scheduler != "local" and "://" not in scheduler and ":" not in scheduler:
+            raise ValueError(f"scheduler must be 'local' or an address like tcp://127.0.0.1:8786, got {scheduler!r}")
+        return DaskBackend(scheduler, int(workers))
+    raise ValueError(f"backend must be 'local' or 'dask', got {backend!r}")
+
+
+def _iter(seed: int, idx: list[int], r: SweepRanges, backend: str, workers: int, scheduler: str) -> Iterator[dict]:
+    with open_backend(backend, workers, scheduler) as be:
+        yield from be.results(seed, idx, r)
 
 
 def iter_results(seed: int, indices: Iterable[int], ranges: Optional[SweepRanges] = None, backend: str = "local",
@@ -242,13 +309,11 @@ def iter_results(seed: int, indices: Iterable[int], ranges: Optional[SweepRanges
         raise ValueError(f"workers must be >= 1, got {workers}")
     if not idx:
         return iter(())
-    if backend == "local":
-        return _iter_local(seed, idx, r, int(workers))
-    if backend == "dask":
-        if scheduler != "local" and "://" not in scheduler and ":" not in scheduler:
-            raise ValueError(f"scheduler must be 'local' or an address like tcp://127.0.0.1:8786, got {scheduler!r}")
-        return _iter_dask(seed, idx, r, scheduler, int(workers))
-    raise ValueError(f"backend must be 'local' or 'dask', got {backend!r}")
+    if backend not in ("local", "dask"):
+        raise ValueError(f"backend must be 'local' or 'dask', got {backend!r}")
+    if backend == "dask" and scheduler != "local" and "://" not in scheduler and ":" not in scheduler:
+        raise ValueError(f"scheduler must be 'local' or an address like tcp://127.0.0.1:8786, got {scheduler!r}")
+    return _iter(int(seed), idx, r, backend, int(workers), scheduler)
 
 
 def run_logged(n: int, seed: int, ranges: Optional[SweepRanges] = None, log_path=None, resume: bool = False,
