@@ -213,7 +213,8 @@ class DaskBackend:
         try:
             if scheduler == "local":
                 self.cluster = LocalCluster(n_workers=int(workers), threads_per_worker=1, processes=True,
-                                            host="127.0.0.1", dashboard_address=None, worker_dashboard_address=None)
+                                            host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                            worker_dashboard_address=None)   # its HTTP server on loopback
             try:
                 self.client = Client(self.cluster if self.cluster is not None else scheduler, timeout=CONNECT_TIMEOUT)
             except OSError as exc:
