@@ -166,12 +166,15 @@ class LiveBridge(Node):
         n = 0
         for topic, msgtype, sub in self._subs:
             last = None
+            every = topic in self._EVERY
             handle = sub.handle
             with handle:
                 while True:
                     taken = handle.take_message(sub.msg_type, True)
                     if taken is None:
                         break
+                    if every and last is not None:
+                        self._decode_safely(topic, msgtype, last)
                     last = taken[0]
                     n += 1
             if last is None:
