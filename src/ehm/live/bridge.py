@@ -31,7 +31,8 @@ from rclpy.serialization import deserialize_message
 
 from ehm.live.model import SCENE_TOPIC, TF_TOPIC, TRACKING_SCHEMA, TRACKING_TOPIC, LiveModel
 from ehm.live.scene import DEFAULT_ARM, default_scene, scene_from_scenario  # noqa: F401 (re-exported)
-from ehm.nodes.common import TOPIC_TYPES, TOPICS, message_class, stamp_ns
+from ehm.nodes.cdr import stamp_ns
+from ehm.nodes.topics import TOPIC_TYPES, TOPICS, message_class
 
 #: Every ehm topic the bridge forwards: the recorded ones and the state extensions.
 LIVE_TOPIC_TYPES = {**{t: ty for t, ty in TOPIC_TYPES.items() if t != TOPICS["clock"]},

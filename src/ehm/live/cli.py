@@ -63,7 +63,7 @@ def main(argv=None) -> int:
     if a.domain_id is not None:
         os.environ["ROS_DOMAIN_ID"] = str(a.domain_id)
     from ehm.live.bridge import LiveBridge
-    from ehm.nodes.common import run_node
+    from ehm.nodes.process import run_node
 
     def factory():
         try:
