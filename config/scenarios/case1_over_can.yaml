@@ -11,7 +11,7 @@ mode: realtime
 rates: {control: 1000.0, planner: 100.0, command: 20.0}
 plant:
   kind: cylinder
-  machine: config/machine/single_cylinder.yaml
+  machine: config/machine/single_cylinder_as_built.yaml   # as built, like case 1; the controller has the data sheet
   initial_position: [0.05]
   seed: 0
 command:

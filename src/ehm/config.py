@@ -12,6 +12,7 @@ loader calls it and re-raises as :class:`ConfigError` with the key path.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import types
@@ -171,3 +172,25 @@ def load(cls: type[T], path: str | Path, section: str | None = None) -> T:
             raise ConfigError(section, f"missing section in {path}")
         data = data[section]
     return from_mapping(cls, data, section or "")
+
+
+def deep_merge(base: Mapping, patch: Mapping) -> dict:
+    """``base`` with ``patch`` merged in recursively (mappings merge, everything else replaces)."""
+    out = copy.deepcopy(dict(base))
+    for k, v in patch.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def resolve_path(p: str | Path) -> Path:
+    """A config path: absolute, or relative to the repository root (then to config/)."""
+    p = Path(p)
+    if p.is_absolute():
+        return p
+    for base in (REPO_ROOT, CONFIG_DIR):
+        if (base / p).exists():
+            return base / p
+    return REPO_ROOT / p

@@ -83,7 +83,7 @@ def test_bags_alone_paper_case_generic_bag_and_old_bag_fallback(tmp_path):
     assert {t["status"] for t in res["targets"]} <= {"PASS", "FAIL"}, res["targets"]   # all applicable
     assert len(res["targets"]) == 3
     # the true θ of the recorded plant (from the bag's resolved parameters): after the step θ4 = (F0 + 1 kN)/m
-    plant = load_yaml(ROOT / "config/machine/single_cylinder.yaml")["plant"]
+    plant = load_yaml(ROOT / runs["C1"]["plant"]["machine"])["plant"]          # the rig as built
     plant = deep_merge(plant, runs["C1"]["plant"].get("overrides", {}))
     p = res["runs"]["C1"]["parameters"]
     assert p["load_per_mass"]["final_true"] == pytest.approx((plant["constant_load"] + 1000.0) / plant["mass"])

@@ -35,9 +35,9 @@ def test_ten_percent_loss_degrades_gracefully(tmp_path):
         rd = load_run(tmp_path / f"d{drop}")
         runs[drop] = (rd, run_metrics(rd)["cylinders"]["cylinder"])
     (rd0, m0), (rd1, m1) = runs[0.0], runs[0.1]
-    # the loss happened: ~10 % fewer plans reached the recorder (the 100 Hz planner keeps its rate; the
-    # 1 kHz state count also depends on how fast one process can run the real-time graph)
-    assert 0.8 < rd1.t_plan.size / rd0.t_plan.size < 0.97
+    # That the loss happens at the configured rate is checked without the wall clock
+    # (tests/unit/test_fault_injection.py): the number of plans a real-time run records depends on how many
+    # planner ticks one process manages on a loaded machine (it varied by ±25 % between loss-free runs).
     # graceful: same order of tracking error, bounded, finite, no oscillation building up
     assert np.all(np.isfinite(rd1.x)) and np.all(np.isfinite(rd1.command))
     assert m1["rms_x_minus_xp"] < 3.0 * m0["rms_x_minus_xp"] + 5e-5, (m0, m1)

@@ -78,6 +78,7 @@ def test_arm_graph_equals_offline_loop(tmp_path):
     assert stamps["/ehm/end_effector/measured"] == stamps["/ehm/cylinder_states"]
 
 
+@pytest.mark.timing          # a real-time graph on the wall clock
 def test_teleop_in_real_time_moves_the_tool_forward():
     """Realtime mode: the graph on wall-clock timers; a TwistStamped +x on /ehm/cmd_vel moves the tool
     forward; after the commands stop (teleop timeout) the tool comes to rest at the held desired pose."""

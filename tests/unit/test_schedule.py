@@ -26,8 +26,12 @@ ALL_RUNS = [(f.stem, name, m) for f in sorted(SCEN.glob("*.yaml"))
 CASE1 = next(m for s, _, m in ALL_RUNS if s == "case1_constrained")
 
 
+# the lockstep schedule applies to every shipped run except those over a CAN bus (real time only)
+LOCKSTEP_RUNS = [r for r in ALL_RUNS if (r[2].get("actuation") or {}).get("kind") != "can"]
+
+
 def _runs(ids=False):
-    return [f"{s}-{n}" for s, n, _ in ALL_RUNS] if ids else [m for _, _, m in ALL_RUNS]
+    return [f"{s}-{n}" for s, n, _ in LOCKSTEP_RUNS] if ids else [m for _, _, m in LOCKSTEP_RUNS]
 
 
 def _counts(wait_for):

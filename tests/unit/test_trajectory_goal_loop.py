@@ -120,15 +120,16 @@ def test_goal_time_tolerance(loop, goal_time, code):
 
 
 def test_goal_tolerance_violation(loop):
-    """A 10 µm goal tolerance is below what C1 reaches in 0.3 s (its boom error decays with kp = 2 1/s from
-    a few 0.1 mm): GOAL_TOLERANCE_VIOLATED, the final error reported and larger than the tolerance."""
+    """A 0.1 µm goal tolerance is below what C1 reaches in 0.3 s (its boom error decays with kp = 4 1/s from
+    a few 0.1 mm, and the boom still moves at ~2 mm/s, i.e. ~2 µm per control period, 0.3 s after the end):
+    GOAL_TOLERANCE_VIOLATED, the final error reported and larger than the tolerance."""
     x0 = loop.measurement.position
     g = TrajectoryGoal(CYL, (TrajectoryPoint(2.0, tuple(x0 + [0.05, 0, 0]), REST),),
-                       goal_tolerance=(JointTolerance("boom", 1e-5),), goal_time_tolerance=0.3)
+                       goal_tolerance=(JointTolerance("boom", 1e-7),), goal_time_tolerance=0.3)
     r = loop.submit(g)
     res = loop.run_until_result(r.goal_id, loop.t + 4.0)
     assert res.error_code == ErrorCode.GOAL_TOLERANCE_VIOLATED
-    assert abs(res.final_error_position[0]) > 1e-5
+    assert abs(res.final_error_position[0]) > 1e-7
     assert "boom position error" in res.error_string
 
 

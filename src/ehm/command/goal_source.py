@@ -37,7 +37,7 @@ import numpy as np
 from ehm.command.setpoints import Setpoint, check_positions
 from ehm.command.trajectory_goal import (GoalResponse, GoalResult, MotionLimits, TrajectoryGoal,
                                          TrajectoryGoalExecutor, TrajectoryGoalParams)
-from ehm.config import ConfigError, from_mapping, load_yaml
+from ehm.config import ConfigError, deep_merge, from_mapping, load_yaml, resolve_path
 
 #: Default parameter file of the goal executor (section ``trajectory_goal``).
 DEFAULT_PARAMS_FILE = "config/command/trajectory_goal.yaml"
@@ -72,8 +72,6 @@ class TrajectoryCommandConfig:
 
     def executor_params(self) -> TrajectoryGoalParams:
         """The executor's parameters: the ``trajectory_goal`` section of ``params_file`` + ``overrides``."""
-        from ehm.sim.scenario import deep_merge, resolve_path
-
         path = self.params_file
         data = self.params_data if self.params_data is not None else load_yaml(resolve_path(path))
         if "trajectory_goal" not in data:
@@ -84,8 +82,6 @@ class TrajectoryCommandConfig:
 def resolve_trajectory(section: Mapping[str, Any]) -> dict:
     """The ``command.trajectory`` mapping with its params file's content inline (``params_data``)."""
     import copy
-
-    from ehm.sim.scenario import resolve_path
 
     out = copy.deepcopy(dict(section))
     if out.get("params_data") is None:

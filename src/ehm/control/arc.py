@@ -478,6 +478,14 @@ class AdaptiveRobustController:
         self._spool = [[0.0, 0.0] for _ in self._models]     # ŝ, ŝ̇
         self._u_prev = [None for _ in self._models]
 
+    def hold_neutral(self, dt: float) -> None:
+        """The valves are held neutral for one tick of ``dt`` [s] (e-stop, stale plan): the spool model
+        follows u = 0 and the phase lead restarts (no derivative across the interruption); θ̂ is kept."""
+        for i in range(len(self._models)):
+            if self.params.spool.enabled:
+                self._advance_spool(i, 0.0, dt)
+            self._u_prev[i] = None
+
     def _advance_spool(self, i: int, u: float, dt: float) -> None:
         """ŝ one tick on with the command u held (semi-implicit Euler, 4 substeps)."""
         sp = self.params.spool

@@ -279,6 +279,14 @@ class ControlLayer:
                             position_error=nan, velocity_error=nan, load_force_estimate=nan)
         return ControlStep(Reference(nan, nan, nan), out, reason, detail)
 
+    def _hold_neutral(self, dt: float) -> None:
+        """Tell a controller with a model of its own actuator (ARC's spool model and phase lead) that the
+        valves are held neutral this tick, so that it resumes from the valves' real state, not from the
+        command it last computed (a derivative across the interruption kicked the valve to saturation)."""
+        hold = getattr(self.controller, "hold_neutral", None)
+        if hold is not None:
+            hold(dt)
+
     def step(self, t: float, meas: CylinderMeasurement | None, dt: float, estop: bool = False,
              input_timeout: float | None = None, feedback_error: str = "") -> ControlStep:
         """One control tick at ``t`` [s] with the safety behaviour of the class docstring. ``meas`` None
@@ -288,8 +296,10 @@ class ControlLayer:
         if not self.initialised:
             self.reset(meas)
         if estop:
+            self._hold_neutral(dt)
             return self.neutral("e-stop")
         if input_timeout is not None and self.propagator.is_stale(t, input_timeout):
+            self._hold_neutral(dt)
             if self.propagator.sample is None:
                 return self.neutral("no plan", "waiting for the first plan")
             return self.neutral("plan stale", f"plan stale at t = {t:.3f} s (age {self.propagator.age(t):.3f} s)")

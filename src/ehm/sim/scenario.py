@@ -42,30 +42,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Mapping, Optional
 
-from ehm.config import CONFIG_DIR, REPO_ROOT, ConfigError, from_mapping, load_yaml
+from ehm.config import CONFIG_DIR, REPO_ROOT, ConfigError, deep_merge, from_mapping, load_yaml, resolve_path
 from ehm.jit import check_backend
-
-
-def deep_merge(base: Mapping, patch: Mapping) -> dict:
-    """``base`` with ``patch`` merged in recursively (mappings merge, everything else replaces)."""
-    out = copy.deepcopy(dict(base))
-    for k, v in patch.items():
-        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
-            out[k] = deep_merge(out[k], v)
-        else:
-            out[k] = copy.deepcopy(v)
-    return out
-
-
-def resolve_path(p: str | Path) -> Path:
-    """A config path: absolute, or relative to the repository root (then to config/)."""
-    p = Path(p)
-    if p.is_absolute():
-        return p
-    for base in (REPO_ROOT, CONFIG_DIR):
-        if (base / p).exists():
-            return base / p
-    return REPO_ROOT / p
 
 
 @dataclass(frozen=True)
