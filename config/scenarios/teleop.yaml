@@ -20,9 +20,13 @@ command:
     max_speed_z: 0.15          # m/s
     max_pitch_rate: 0.3        # rad/s
     timeout: 0.5               # s without /ehm/cmd_vel -> hold the pose
-    # no workspace box: the teleop workspace is the reachable workspace (the IK clips to it). The
-    # lightweight controller holds without a limit cycle at all 27 poses of scripts/stability_map.py
-    # --per-axis 3 (strokes' corners, face and edge centres; largest amplitude 0.015 mm, README)
+    # Teleop runs in real time, where the shipped lightweight gains (kp 4, kv 0.1, pressure feedback: stable
+    # at the 27 hold poses of scripts/stability_map.py in lockstep) limit-cycle: in the in-process
+    # real-time graph the tool kept moving 47-74 mm per 0.3 s after the teleop timeout
+    # (tests/integration/test_graph.py::test_teleop_in_real_time_moves_the_tool_forward). Until the real-time
+    # path holds its periods (issue 14), teleop keeps the earlier gains (kp 2, no kv, no pressure
+    # feedback) and the box where they were seen stable (far out and high, x 2.4, z 1.4, they limit-cycle).
+    workspace: {x_min: 0.8, x_max: 2.3, z_min: 0.0, z_max: 1.2, pitch_min: 0.0, pitch_max: 3.0}
 planner:
   v_min: [-0.08, -0.12, -0.10]
   v_max: [0.08, 0.12, 0.10]
@@ -31,3 +35,4 @@ planner:
   pump_flow_max: 7.5e-4
 controller:
   kind: lightweight
+  overrides: {kp: 2.0, kv: 0.0, pressure_damping: 0.0}   # see command.teleop.workspace
