@@ -13,12 +13,15 @@ from ehm.sim.schedule import PORTS
 REPO = Path(__file__).resolve().parents[2]
 DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 LINK = re.compile(r"\]\(([^)#\s]+)(?:#[^)]*)?\)")
+PARENT_PATH = re.compile(r"(?<![\w.])((?:\.\./)+[\w.-][\w./-]*)")     # a relative path that climbs up
 
 
 @pytest.mark.parametrize("doc", DOCS, ids=[d.name for d in DOCS])
 def test_links_point_to_files_inside_the_repository(doc):
     text = doc.read_text()
-    assert "../shared" not in text and "/work/" not in text
+    # every path the text names that climbs out of its folder (linked or not) stays inside the repository
+    for target in PARENT_PATH.findall(text):
+        assert (doc.parent / target).resolve().is_relative_to(REPO), f"{doc.name} names {target}, outside the repository"
     for target in LINK.findall(text):
         if re.match(r"[a-z]+://", target):
             continue
