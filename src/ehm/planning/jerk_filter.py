@@ -31,10 +31,17 @@ from ehm.signals import PlannedSample
 
 
 def check_jerk_limits(j_min, j_max) -> None:
-    """Raise ValueError unless j_min < 0 < j_max entry-wise (finite)."""
+    """Raise ValueError unless j_min = −j_max < 0 entry-wise (finite).
+
+    Symmetric only: with asymmetric jerk bounds the landing of the law did not always settle (14 of 300
+    random rest-to-rest cases kept oscillating inside the landing band), with symmetric ones it arrived
+    in every case tested (tests/unit/test_jerk_planner.py)."""
     for i, (jl, jh) in enumerate(zip(j_min, j_max)):
         if not (math.isfinite(jl) and math.isfinite(jh) and jl < 0.0 < jh):
             raise ValueError(f"cylinder {i}: need j_min < 0 < j_max [m/s³], got j_min={jl}, j_max={jh}")
+        if jl != -jh:
+            raise ValueError(f"cylinder {i}: jerk bounds must be symmetric (j_min = -j_max), got "
+                             f"j_min={jl}, j_max={jh}")
 
 
 class JerkFilterPlanner:

@@ -40,6 +40,8 @@ BISECTION_STEPS = 48
 #: A dead-beat landing may cross the reference by at most this fraction of the error it starts from
 #: (rounding of the three-step solve; larger crossings are overshoot and the landing is not taken).
 DEADBEAT_CROSSING_TOLERANCE = 1e-9
+#: Crossings of the reference below this distance [m] are rounding, not overshoot.
+ROUNDING_DISTANCE = 1e-15
 #: The braking curve is aimed this many (j_max − j_min)·T³ short of the reference; the dead-beat
 #: landing covers that last bit without crossing it.
 APPROACH_MARGIN = 0.05
@@ -180,13 +182,13 @@ def _next_stop(e, v, a, j, T, alo, ahi, jlo, jhi, sign):
     en = e + T * v + 0.5 * T * T * a + T * T * T * j / 6.0
     vn = v + T * a + 0.5 * T * T * j
     an = a + T * j
-    return stop_extreme(en, vn, an, alo, ahi, jlo, jhi, sign)
-
-
-def _next_end(e, v, a, j, T, alo, ahi, jlo, jhi):
-    """stop_position of the state after one step with jerk j."""
-    return stop_position(e + T * v + 0.5 * T * T * a + T * T * T * j / 6.0, v + T * a + 0.5 * T * T * j,
-                         a + T * j, alo, ahi, jlo, jhi)
+    # + the distance the velocity towards the reference covers in one period: the discrete steps can
+    # start a braking phase up to one period later than the continuous profile assumes (sign·g stays
+    # increasing in sign·j, which the bisection needs)
+    lead = sign * vn
+    if lead < 0.0:
+        lead = 0.0
+    return stop_extreme(en, vn, an, alo, ahi, jlo, jhi, sign) + sign * lead * T
 
 
 def jerk_box(T, v, a, vmin, vmax, amin, amax, jmin, jmax):
@@ -266,7 +268,7 @@ def axis_jerk(T, x, v, a, xd, vd, ad, vmin, vmax, amin, amax, jmin, jmax):
                                vs + T * as_ + 0.5 * T * T * jj, as_ + T * jj)
                 if vs < vmin or vs > vmax or as_ < amin or as_ > amax:
                     ok = False
-                if (xs - xd) * e < 0.0 and abs(xs - xd) > DEADBEAT_CROSSING_TOLERANCE * abs(e):
+                if (xs - xd) * e < 0.0 and abs(xs - xd) > DEADBEAT_CROSSING_TOLERANCE * abs(e) + ROUNDING_DISTANCE:
                     ok = False      # the landing must not pass the reference (no overshoot)
             if ok:
                 return j0
@@ -289,18 +291,13 @@ def axis_jerk(T, x, v, a, xd, vd, ad, vmin, vmax, amin, amax, jmin, jmax):
     else:
         sign = 0.0
     if sign == 0.0:
-        # inside the landing band and the dead-beat landing not admissible (a bound): the jerk whose
-        # braking curve ends on the reference
-        lo, hi = jl, jh
-        for _ in range(BISECTION_STEPS):
-            mid = 0.5 * (lo + hi)
-            if mid <= lo or mid >= hi:
-                break
-            if _next_end(e, ev, ea, mid, T, alo, ahi, jmin, jmax) <= 0.0:
-                lo = mid
-            else:
-                hi = mid
-        return 0.5 * (lo + hi)
+        # inside the landing band and the dead-beat landing not admissible (a bound): its first jerk,
+        # clipped into the box
+        if j0 < jl:
+            return jl
+        if j0 > jh:
+            return jh
+        return j0
     aim = -short
     # g(j) = sign·(extreme of the stop after j): increasing in sign·j
     if sign > 0.0:
@@ -351,7 +348,7 @@ def jerk_step(work, xd, vd, ad, T):
 
 _compiled = {}
 #: helpers of jerk_step, compiled in call order
-_HELPERS = ("_seg_x", "_seg_v", "_seg_extreme", "stop_extreme", "stop_position", "_next_stop", "_next_end", "jerk_box", "deadbeat", "axis_jerk")
+_HELPERS = ("_seg_x", "_seg_v", "_seg_extreme", "stop_extreme", "stop_position", "_next_stop", "jerk_box", "deadbeat", "axis_jerk")
 
 
 def compiled_jerk_step(n: int):
@@ -367,7 +364,7 @@ def compiled_jerk_step(n: int):
         opts = dict(cache=False, fastmath=False, error_model="python")
         ns = {"__name__": __name__, "math": math, "BISECTION_STEPS": BISECTION_STEPS, "BRAKE_FLOOR_FRACTION": BRAKE_FLOOR_FRACTION,
               "DEADBEAT_CROSSING_TOLERANCE": DEADBEAT_CROSSING_TOLERANCE,
-              "APPROACH_MARGIN": APPROACH_MARGIN}
+              "APPROACH_MARGIN": APPROACH_MARGIN, "ROUNDING_DISTANCE": ROUNDING_DISTANCE}
         ns.update({k: v for k, v in globals().items() if k.startswith("R_")})
         for k in _HELPERS + ("jerk_step",):
             f = globals()[k]
