@@ -62,6 +62,7 @@ def wait_for_conditions(record: bool, scenario) -> list[str]:
     r = 1 if record else 0
     c = 1 if command_takes_every_state(scenario.plant) else 0
     h = 1 if controller_reads_pressures(build_controller(scenario)) else 0
+    h += 1 if scenario.planner.bounds == "machine" else 0     # the planner's machine-derived bounds
     return [f"/ehm/cylinder_states:{1 + r}", "/ehm/cylinder_states/planner_rate:2",
             f"/ehm/cylinder_states/batch:{c}", f"/ehm/hydraulics:{h + r}", f"/ehm/setpoints:{1 + r}",
             f"/ehm/planned:{1 + r}", f"/ehm/valve_commands:{1 + r}"] + \

@@ -6,7 +6,10 @@ Setpoints with NaN/inf, a wrong length or unknown/missing names are rejected wit
 last valid target stays. /ehm/estop true → the planner is frozen at the measured state (at rest) and
 publishes that; after the release it plans from there to the next setpoint. Lockstep: planner tick k is processed when the state stamped t_k and, on
 command ticks, the setpoint stamped t_k have arrived (a setpoint missing for ``node.lockstep_timeout``
-wall seconds → the last target is kept).
+wall seconds → the last target is kept). With ``planner.bounds: machine`` the node also takes /ehm/hydraulics
+(lockstep: the planner ticks' messages, waited for like the state) and hands each planner tick's state to
+the planner, which recomputes its bounds from it; the parameters ``limits.speed_scale`` and
+``limits.speed_cap`` set a live operator limit (validated: a bad value is refused with an error log).
 """
 
 from __future__ import annotations
@@ -52,6 +55,9 @@ class PlannerNode(Node):
         self.estop = False
         self._latest_state = None
         self.create_subscription(Bool, TOPICS["estop"], self._on_estop, qos(10))
+        self._latest_hyd = None
+        if self.layer.observes:   # bounds: machine — the hydraulic state of every planner tick, live limits
+            self._init_machine_bounds()
         self.inputs = TickInputs()
         self.k = 0
         self.initialised = False
@@ -63,6 +69,59 @@ class PlannerNode(Node):
         else:
             self.create_timer(1.0 / sc.rates.planner, self._realtime_tick)
         self.get_logger().info(f"planner for {self.names} at {sc.rates.planner:g} Hz")
+
+    # -- machine-derived bounds (issue 15): /ehm/hydraulics in, live limit parameters ----------------------
+    def _init_machine_bounds(self):
+        from ehm_msgs.msg import HydraulicState
+        from rcl_interfaces.msg import SetParametersResult
+
+        from ehm.nodes.common import decimated_subscription
+        from ehm.planning.constrained import updated_operator_limit
+
+        every = self.setup.schedule.planner_every * self.setup.period_ns
+        accept = (lambda ns: ns % every == 0) if self.setup.lockstep else (lambda ns: True)
+        decimated_subscription(self, HydraulicState, TOPICS["hydraulics"], self._on_hyd, self.setup.options, accept)
+        n = len(self.names)
+        for name, default in (("limits.speed_scale", 1.0), ("limits.speed_cap", [float("inf")] * n)):
+            if not self.has_parameter(name):
+                self.declare_parameter(name, default)
+        planner = self.layer.planner
+
+        def on_set(params):
+            changes = {p.name: p.value for p in params if p.name.startswith("limits.")}
+            if not changes:
+                return SetParametersResult(successful=True)
+            try:
+                limit = updated_operator_limit(planner.operator_limit, n, changes)
+            except ValueError as exc:
+                self.errors += 1
+                self.get_logger().error(str(exc))
+                return SetParametersResult(successful=False, reason=str(exc))
+            planner.set_operator_limit(limit)
+            self.get_logger().info(f"live limit in force from the next planner tick: {limit}")
+            return SetParametersResult(successful=True)
+
+        initial = {k: self.get_parameter(k).value for k in ("limits.speed_scale", "limits.speed_cap")}
+        planner.set_operator_limit(updated_operator_limit(planner.operator_limit, n, initial))
+        self.add_on_set_parameters_callback(on_set)
+
+    def _on_hyd(self, msg):
+        if self.setup.lockstep:
+            self.inputs.put("hyd", self._k(msg), msg)
+            self._try()
+        else:
+            self._latest_hyd = msg
+
+    def _observe(self, js, hs) -> None:
+        if hs is None or js is None:
+            return
+        try:
+            err = self.layer.observe(measurement_from_msgs(self.names, js, hs), float(hs.tipping_moment))
+        except ValueError as exc:
+            err = f"hydraulic state rejected, the last one stays in force: {exc}"
+        if err:
+            self.errors += 1
+            self.get_logger().error(err, throttle_duration_sec=1.0)
 
     def _on_estop(self, msg):
         self.estop = bool(msg.data)
@@ -130,7 +189,8 @@ class PlannerNode(Node):
 
     # -- lockstep ---------------------------------------------------------------------------------------
     def _needs(self, k):
-        return ["state", "setpoint"] if self.setup.schedule.is_command_tick(k) else ["state"]
+        keys = ["state", "hyd"] if self.layer.observes else ["state"]
+        return keys + ["setpoint"] if self.setup.schedule.is_command_tick(k) else keys
 
     def _try(self, force: bool = False):
         while not self.finished:
@@ -148,6 +208,8 @@ class PlannerNode(Node):
             sp = self.inputs.get("setpoint", k)
             if sp is not None:
                 self._set_setpoint(t, sp)
+            if self.layer.observes:
+                self._observe(self.inputs.get("state", k), self.inputs.get("hyd", k))
             self.pub.publish(planned_msg(k * self.setup.period_ns, self.names,
                                          self._plan(t, self.inputs.get("state", k))))
             self.inputs.drop_before(k + 1)
@@ -174,6 +236,8 @@ class PlannerNode(Node):
         if self._latest_sp is not None:
             self._set_setpoint(t, self._latest_sp)
             self._latest_sp = None
+        if self.layer.observes:
+            self._observe(self._latest_state, self._latest_hyd)
         self.pub.publish(planned_msg(ns, self.names, self._plan(t, self._latest_state)))
 
 

@@ -62,7 +62,7 @@ class OperatorLimit:
     """A run-time limit on the planned speed from an operator or a safety layer (e.g. 0.5 near people).
 
     speed_scale : factor in (0, 1] applied to both velocity bounds of every cylinder
-    speed_cap : () or one cap per cylinder [m/s] (> 0): |ẋ_p| ≤ cap in both directions
+    speed_cap : () or one cap per cylinder [m/s] (> 0, inf = none): |ẋ_p| ≤ cap in both directions
 
     Only tightens: the bounds in force are the machine's scaled by speed_scale and then capped.
     """
@@ -79,8 +79,8 @@ class OperatorLimit:
         if caps and len(caps) != n:
             raise ValueError(f"speed_cap needs {n} entries (one per cylinder) or none, got {len(caps)}")
         for c in caps:
-            if isinstance(c, bool) or not isinstance(c, (int, float)) or not (math.isfinite(c) and c > 0.0):
-                raise ValueError(f"speed_cap entries must be finite and > 0 [m/s], got {list(caps)}")
+            if isinstance(c, bool) or not isinstance(c, (int, float)) or not c > 0.0:
+                raise ValueError(f"speed_cap entries must be > 0 [m/s] (inf: no cap), got {list(caps)}")
         return OperatorLimit(float(s), tuple(float(c) for c in caps))
 
     def apply(self, env: Envelope) -> Envelope:
@@ -159,10 +159,9 @@ class MachineConstrainedPlanner:
         self.period = inner.period
         if model.n != self.n_axes:
             raise ValueError(f"machine model has {model.n} cylinders, planner has {self.n_axes}")
-        vmin, vmax = model.velocity_bounds()
         self.caps = caps
         #: state-independent envelope: caps ∩ section velocities (what a goal may be checked against)
-        self.static_envelope = caps.tighter(Envelope(tuple(vmin), tuple(vmax), caps.a_min, caps.a_max))
+        self.static_envelope = static_envelope(caps, model)
         self.operator_limit = OperatorLimit()
         self.governor = (TippingGovernor(model, params.tipping_reserve, params.governor_iterations)
                          if params.tipping_reserve is not None and model.dynamics is not None else None)
@@ -257,12 +256,52 @@ class MachineConstrainedPlanner:
         return getattr(self.inner, "flow_budget", None)
 
 
+def static_envelope(caps: Envelope, model) -> Envelope:
+    """caps ∩ the sections' velocity bounds (eq. 1): the bounds that do not depend on the state."""
+    vmin, vmax = model.velocity_bounds()
+    return caps.tighter(Envelope(tuple(vmin.tolist()), tuple(vmax.tolist()), caps.a_min, caps.a_max))
+
+
+def wrap_planner(params, planner_cfg, model=None):
+    """The planner a scenario's ``planner`` section asks for: second or third order (``order``), under the
+    machine's bounds when ``bounds: machine`` (``model`` is then the MachineModel)."""
+    from ehm.planning.jerk_filter import JerkFilterPlanner
+    from ehm.planning.nonlinear_filter import NonlinearFilterPlanner
+
+    if planner_cfg.order == 3:
+        inner = JerkFilterPlanner.from_params(params, planner_cfg.j_min, planner_cfg.j_max)
+    else:
+        inner = NonlinearFilterPlanner.from_params(params)
+    if planner_cfg.bounds != "machine":
+        return inner
+    return MachineConstrainedPlanner(inner, model, envelope_of(planner_cfg),
+                                     MachineBoundsParams(tipping_reserve=planner_cfg.tipping_reserve))
+
+
 def envelope_of(planner_cfg) -> Envelope:
     """The configured caps of a scenario's planner section as an Envelope."""
     return Envelope(*(tuple(float(v) for v in getattr(planner_cfg, k)) for k in ("v_min", "v_max", "a_min", "a_max")))
 
 
-def operator_limit_from(speed_scale: float = 1.0, speed_cap: Sequence[float] = ()) -> OperatorLimit:
-    """A validated-on-use OperatorLimit from plain values (e.g. node parameters; 0 / [] mean none)."""
-    caps = tuple(speed_cap)
-    return OperatorLimit(speed_scale, caps)
+#: Node parameters of the live limit input (the planner node): name -> what it sets.
+LIMIT_PARAMETERS = {"limits.speed_scale": "speed_scale", "limits.speed_cap": "speed_cap"}
+
+
+def updated_operator_limit(current: OperatorLimit, n: int, changes: dict) -> OperatorLimit:
+    """``current`` with the changed live-limit parameters (keys of :data:`LIMIT_PARAMETERS`: a speed scale in
+    (0, 1]; speed caps [m/s], one per cylinder, > 0, inf = no cap), validated for n cylinders. ValueError
+    (naming the parameter) for bad values; unknown keys are ignored."""
+    scale, caps = current.speed_scale, current.speed_cap
+    for name, value in changes.items():
+        field_ = LIMIT_PARAMETERS.get(name)
+        if field_ == "speed_scale":
+            scale = value
+        elif field_ == "speed_cap":
+            try:
+                caps = tuple(value)
+            except TypeError:
+                raise ValueError(f"{name} must be a list of {n} speeds [m/s], got {value!r}") from None
+    try:
+        return OperatorLimit(scale, caps).validated(n)
+    except ValueError as exc:
+        raise ValueError(f"live limit rejected ({exc}); the limit in force stays") from None

@@ -6,6 +6,7 @@ Used by the offline loop and by the nodes alike, so both compose exactly the sam
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 
 import numpy as np
 
@@ -126,10 +127,17 @@ def build_source(sc: Scenario, kinematics=None):
 
 
 def build_planner(sc: Scenario, head_area=None, rod_area=None):
-    from ehm.planning import NonlinearFilterPlanner, PlannerParams
+    from ehm.planning import PlannerParams
 
     p = sc.planner
     extra = {}
+    model = None
+    if p.bounds == "machine":
+        model = machine_model(sc)
+        if not p.pump_budget:
+            p = dataclasses.replace(p, pump_flow_max=None)
+        elif p.pump_flow_max is None:
+            p = dataclasses.replace(p, pump_flow_max=model.pump_flow_max)
     if p.pump_flow_max is not None:
         extra = {"pump_flow_max": p.pump_flow_max, "head_area": tuple(float(a) for a in head_area),
                  "rod_area": tuple(float(a) for a in rod_area)}
@@ -138,7 +146,27 @@ def build_planner(sc: Scenario, head_area=None, rod_area=None):
     params.validate()
     if len(params.v_min) != len(sc.names):
         raise ValueError(f"planner bounds need {len(sc.names)} entries (one per cylinder {sc.names})")
-    return NonlinearFilterPlanner.from_params(params)
+    from ehm.planning.constrained import wrap_planner
+    return wrap_planner(params, p, model)
+
+
+def machine_model(sc: Scenario):
+    """The planner's nominal machine model (data sheets: the scenario's machine and hydraulics files)."""
+    from ehm.planning.machine_model import MachineModel
+
+    if sc.plant.kind != "arm" or not sc.plant.hydraulics:
+        raise ConfigError("planner.bounds", "bounds: machine needs the arm with its hydraulics file")
+    return MachineModel.from_files(resolve_path(sc.plant.machine), resolve_path(sc.plant.hydraulics))
+
+
+def planner_envelope(sc: Scenario):
+    """The state-independent bounds a command may be checked against (e.g. MotionLimits.of(...)): the
+    scenario's planner bounds, and with ``bounds: machine`` these caps tightened by the sections'
+    velocity bounds (an Envelope with v_min, v_max, a_min, a_max)."""
+    from ehm.planning.constrained import envelope_of, static_envelope
+
+    caps = envelope_of(sc.planner)
+    return static_envelope(caps, machine_model(sc)) if sc.planner.bounds == "machine" else caps
 
 
 def build_controller(sc: Scenario):

@@ -123,6 +123,23 @@ class PlanningLayer:
         self.planner.reset(meas.position, meas.velocity)
         self._sp_t = None
 
+    @property
+    def observes(self) -> bool:
+        """Whether the planner takes the hydraulic state each tick (``bounds: machine``)."""
+        return hasattr(self.planner, "observe")
+
+    def observe(self, meas: CylinderMeasurement, tipping_moment: float = 0.0) -> str:
+        """Hand the measured cylinder and hydraulic state of this planner tick (pressures [Pa], tipping
+        moment [N m]) to a planner that derives its bounds from them; returns '' or why it was rejected
+        (the last good observation then stays in force)."""
+        if not self.observes:
+            return ""
+        try:
+            self.planner.observe(meas, tipping_moment)
+        except ValueError as exc:
+            return f"hydraulic state rejected, the last one stays in force: {exc}"
+        return ""
+
     def set_setpoint(self, t: float, setpoint) -> str:
         """Take the setpoint of command tick ``t`` [s]. Positions outside [0, stroke] are clipped into it;
         the returned string says so ('' if nothing was clipped)."""

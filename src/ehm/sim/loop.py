@@ -96,6 +96,7 @@ class ClosedLoop:
                 VD.append(sp.velocity)
                 PD.append((sp.pose.x, sp.pose.z, sp.pose.pitch) if sp.pose is not None else (np.nan,) * 3)
             if self.schedule.is_planner_tick(k):
+                self.planning.observe(meas, tip[k])   # the planner node: /ehm/cylinder_states + /ehm/hydraulics
                 s = self.planning.tick(tk)
                 self.control.set_plan(tk, s)
                 tp.append(tk)

@@ -135,9 +135,22 @@ class PlannerConfig:
     synchronised: bool = False
     pump_flow_max: Optional[float] = None
     backend: str = "auto"
+    #: "manual": v_min … a_max are the bounds; "machine": they are caps, and the bounds in force are
+    #: derived from the machine every planner tick (ehm.planning.constrained; pump_flow_max defaults to
+    #: the hydraulics' pump)
+    bounds: Literal["manual", "machine"] = "manual"
+    order: Literal[2, 3] = 2                 # 3: jerk-limited planner (ehm.planning.jerk_filter)
+    j_min: tuple[float, ...] = ()            # [m/s³], order 3 only, j_min = -j_max
+    j_max: tuple[float, ...] = ()
+    tipping_reserve: Optional[float] = None  # [N m] stability reserve (bounds: machine), None: unconstrained
+    pump_budget: bool = True                 # bounds: machine: share the pump's flow (False: each section alone)
 
     def __post_init__(self):
         check_backend(self.backend)
+        if (self.order == 3) != bool(self.j_max) or len(self.j_min) != len(self.j_max):
+            raise ValueError("j_min and j_max (one per cylinder) are required with order 3 and only then")
+        if self.tipping_reserve is not None and self.bounds != "machine":
+            raise ValueError("tipping_reserve needs bounds: machine")
 
 
 @dataclass(frozen=True)
