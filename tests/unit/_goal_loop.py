@@ -58,7 +58,7 @@ class GoalLoop:
         runs = load_runs(CONFIG_DIR / "scenarios" / f"{scenario}.yaml")
         self.scenario = runs[variant]
         self.cl = ClosedLoop(self.scenario)
-        self.limits = MotionLimits.of(self.scenario.planner)
+        self.limits = MotionLimits.of(build.planner_envelope(self.scenario))   # resolved (bounds: machine)
         self.executor = TrajectoryGoalExecutor(params or goal_params(), self.limits, self.scenario.names,
                                                build.strokes(self.cl.plant), self.cl.kinematics)
         self.command = CommandLayer(self.executor, self.cl.kinematics)

@@ -97,10 +97,16 @@ class TippingGovernor:
 
     The predicted static moment at cylinder positions x is the model's M_s(x) corrected by the last
     measured offset, M̂(x) = M_s(x) + (M_meas − M_s(x_meas)) (unknown payload or counterweight errors
-    seen by the measurement shift the prediction). A reference x_d is admissible if M̂(x_d) ≤ −M_r.
-    :meth:`govern` returns x_d when it is admissible; otherwise x_p + λ(x_d − x_p) with the largest λ
-    in [0, 1) found by bisection for which it is (λ = 0: hold the planned position).
+    seen by the measurement shift the prediction). The planner moves each axis on its own from the
+    planned position x_p towards the reference without overshoot, so it stays in the box spanned by x_p,
+    the reference and the point x_s where braking now would stop each axis; a reference is admissible if
+    the worst corner of that box (each axis at the end where M̂ rises, from the sign of ∂M̂/∂x_i at x_p)
+    keeps M̂ ≤ −M_r. :meth:`govern` returns the reference when it is admissible; otherwise
+    x_p + λ(x_d − x_p) with the largest admissible λ in [0, 1) found by bisection (λ = 0: hold).
     """
+
+    #: Step [m] of the finite difference for the sign of ∂M̂/∂x_i.
+    GRADIENT_STEP = 1e-4
 
     def __init__(self, model, reserve: float, iterations: int = 14):
         self.model = model
@@ -119,20 +125,38 @@ class TippingGovernor:
     def admissible(self, x) -> bool:
         return self.predicted(x) <= -self.reserve
 
-    def govern(self, planned, reference) -> tuple[np.ndarray, bool]:
-        """(governed reference [m], whether it differs from ``reference``)."""
+    def _rising(self, x) -> np.ndarray:
+        m0 = self.model.static_tipping_moment(x)
+        out = np.empty(len(x))
+        for i in range(len(x)):
+            e = np.array(x, dtype=float)
+            e[i] += self.GRADIENT_STEP
+            out[i] = 1.0 if self.model.static_tipping_moment(e) >= m0 else -1.0
+        return out
+
+    def govern(self, planned, reference, stop=None) -> tuple[np.ndarray, bool]:
+        """(governed reference [m], whether it differs from ``reference``); ``stop``: where braking now
+        would stop each axis [m] (default: the planned position)."""
         xd = np.asarray(reference, dtype=float)
-        if self.admissible(xd):
+        xp = np.asarray(planned, dtype=float)
+        xs = xp if stop is None else np.asarray(stop, dtype=float)
+        rising = self._rising(xp)
+        lo0, hi0 = np.minimum(xp, xs), np.maximum(xp, xs)
+
+        def ok(x):
+            corner = np.where(rising > 0, np.maximum(hi0, x), np.minimum(lo0, x))
+            return self.admissible(corner)
+
+        if ok(xd):
             self.active = False
             return xd, False
-        xp = np.asarray(planned, dtype=float)
         self.active = True
-        if not self.admissible(xp):
+        if not ok(xp):
             return xp, True
         lo, hi = 0.0, 1.0
         for _ in range(self.iterations):
             mid = 0.5 * (lo + hi)
-            if self.admissible(xp + mid * (xd - xp)):
+            if ok(xp + mid * (xd - xp)):
                 lo = mid
             else:
                 hi = mid
@@ -208,7 +232,9 @@ class MachineConstrainedPlanner:
         env = env.tighter(Envelope(env.v_min, env.v_max, tuple(a_lo), tuple(a_hi)))
         if self.params.tipping_reserve is not None:
             k = self.model.tipping_sensitivity(x)
-            t_lo, t_hi = tipping_acceleration_bounds(tip, self.params.tipping_reserve, k, floor)
+            # the accelerations may use the whole measured margin −M (the governor keeps −M ≥ M_r
+            # statically, so at its boundary M_r is what braking can spend)
+            t_lo, t_hi = tipping_acceleration_bounds(tip, 0.0, k, floor)
             env = env.tighter(Envelope(env.v_min, env.v_max, tuple(t_lo), tuple(t_hi)))
         return env
 
@@ -226,8 +252,14 @@ class MachineConstrainedPlanner:
     def step(self, target, target_velocity=0.0, target_acceleration=0.0):
         self.update_bounds()
         if self.governor is not None:
+            v = self.inner.velocity
+            a_lo, a_hi = np.asarray(self.envelope.a_min), np.asarray(self.envelope.a_max)
+            # where braking from the next step on would stop: one step at v, the discrete braking's
+            # extra half step, then v²/(2|a|) (second-order stop)
+            stop = self.inner.position + 1.5 * self.period * v + np.where(v > 0, v * v / (2.0 * -a_lo),
+                                                                           -v * v / (2.0 * a_hi))
             xd, governed = self.governor.govern(self.inner.position, np.broadcast_to(
-                np.asarray(target, dtype=float), (self.n_axes,)))
+                np.asarray(target, dtype=float), (self.n_axes,)), stop)
             if governed:
                 return self.inner.step(xd, 0.0, 0.0)
         return self.inner.step(target, target_velocity, target_acceleration)
@@ -300,7 +332,8 @@ def updated_operator_limit(current: OperatorLimit, n: int, changes: dict) -> Ope
             try:
                 caps = tuple(value)
             except TypeError:
-                raise ValueError(f"{name} must be a list of {n} speeds [m/s], got {value!r}") from None
+                raise ValueError(f"live limit rejected ({name} must be a list of {n} speeds [m/s], got {value!r}); "
+                                 "the limit in force stays") from None
     try:
         return OperatorLimit(scale, caps).validated(n)
     except ValueError as exc:

@@ -33,9 +33,10 @@ Acceleration from stability (tipping margin)
 --------------------------------------------
 The tipping moment about the front axle is M = M_s(q, q̇) + Σ_j c_j(q)·q̈_j (d'Alembert terms are linear
 in q̈). With q̈_j ≈ ẍ_j / r_j the sensitivity to the cylinder accelerations is k_j = c_j / r_j [N·m per
-m/s²]. With the measured moment M and the required reserve M_r (a positive number: the machine must
-keep −M ≥ M_r), the margin μ = −M − M_r is split equally between the n cylinders, and the direction in
-which ẍ_i raises M is bounded:
+m/s²]. With the measured moment M and a reserve M_d ≥ 0 kept from the accelerations, the margin
+μ = −M − M_d is split equally between the n cylinders, and the direction in which ẍ_i raises M is
+bounded (the constrained planner uses M_d = 0: its governor keeps the static reserve M_r, which is then
+what braking, which raises M when it decelerates a load moving out, may spend):
 
     k_i > 0:  a_max,i ≤ (μ/n) / k_i,       k_i < 0:  a_min,i ≥ −(μ/n) / |k_i|                           (3)
 
