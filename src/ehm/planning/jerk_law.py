@@ -35,8 +35,11 @@ import math
 
 from ehm.jit import import_numba
 
-#: Bisection steps for the root of g (jerk resolution (j_max − j_min)·2^-n).
-BISECTION_STEPS = 48
+#: Most evaluations of the root search for g (the admissible side is kept, so the resolution costs
+#: progress, never safety: 2^-28 of 2·j_max moves x by < 1e-14 m per step).
+BISECTION_STEPS = 40
+#: The root search stops when the jerk interval is this fraction of the box (or g is met to rounding).
+JERK_RESOLUTION = 2.0 ** -28
 #: A dead-beat landing may cross the reference by at most this fraction of the error it starts from
 #: (rounding of the three-step solve; larger crossings are overshoot and the landing is not taken).
 DEADBEAT_CROSSING_TOLERANCE = 1e-9
@@ -304,19 +307,35 @@ def axis_jerk(T, x, v, a, xd, vd, ad, vmin, vmax, amin, amax, jmin, jmax):
         far, near = jh, jl
     else:
         far, near = jl, jh
-    if _next_stop(e, ev, ea, far, T, alo, ahi, jmin, jmax, sign) * sign <= aim:
+    g_bad = _next_stop(e, ev, ea, far, T, alo, ahi, jmin, jmax, sign) * sign - aim
+    if g_bad <= 0.0:
         return far
-    if _next_stop(e, ev, ea, near, T, alo, ahi, jmin, jmax, sign) * sign >= aim:
+    g_ok = _next_stop(e, ev, ea, near, T, alo, ahi, jmin, jmax, sign) * sign - aim
+    if g_ok >= 0.0:
         return near
+    # root of g between near (g < 0, admissible) and far (g > 0): false position with the Illinois
+    # halving, a bisection step whenever the interval did not shrink enough; the admissible end is kept
     ok, bad = near, far
+    width = abs(far - near)
+    tol = JERK_RESOLUTION * width
+    side = 0
     for _ in range(BISECTION_STEPS):
-        mid = 0.5 * (ok + bad)
-        if mid == ok or mid == bad:
+        if abs(bad - ok) <= tol or -g_ok <= ROUNDING_DISTANCE:
             break
-        if _next_stop(e, ev, ea, mid, T, alo, ahi, jmin, jmax, sign) * sign <= aim:
-            ok = mid
+        mid = ok + (bad - ok) * (-g_ok) / (g_bad - g_ok)
+        if not (min(ok, bad) < mid < max(ok, bad)):
+            mid = 0.5 * (ok + bad)
+        g = _next_stop(e, ev, ea, mid, T, alo, ahi, jmin, jmax, sign) * sign - aim
+        if g <= 0.0:
+            ok, g_ok = mid, g
+            if side == -1:
+                g_bad *= 0.5
+            side = -1
         else:
-            bad = mid
+            bad, g_bad = mid, g
+            if side == 1:
+                g_ok *= 0.5
+            side = 1
     return ok
 
 
@@ -364,7 +383,8 @@ def compiled_jerk_step(n: int):
         opts = dict(cache=False, fastmath=False, error_model="python")
         ns = {"__name__": __name__, "math": math, "BISECTION_STEPS": BISECTION_STEPS, "BRAKE_FLOOR_FRACTION": BRAKE_FLOOR_FRACTION,
               "DEADBEAT_CROSSING_TOLERANCE": DEADBEAT_CROSSING_TOLERANCE,
-              "APPROACH_MARGIN": APPROACH_MARGIN, "ROUNDING_DISTANCE": ROUNDING_DISTANCE}
+              "APPROACH_MARGIN": APPROACH_MARGIN, "ROUNDING_DISTANCE": ROUNDING_DISTANCE,
+              "JERK_RESOLUTION": JERK_RESOLUTION}
         ns.update({k: v for k, v in globals().items() if k.startswith("R_")})
         for k in _HELPERS + ("jerk_step",):
             f = globals()[k]
