@@ -37,3 +37,78 @@ def test_machine_bounds_graph_equals_offline_loop(tmp_path, variant):
     vmin, vmax = machine_model(scenario_from_mapping(mapping)).velocity_bounds()
     assert np.all(rd.v_max <= vmax) and np.all(rd.v_min >= vmin)
     assert np.any(rd.v_max == vmax) and np.any(rd.v_min == vmin)
+
+
+@pytest.mark.timing
+def test_live_limits_in_real_time():
+    """Real-time mode: the planner recomputes its bounds from the live /ehm/hydraulics and publishes them;
+    the live limit parameters are validated (bad values refused with a reason, the limit in force kept),
+    applied from the next planner tick (checked after 0.3 s = 30 planner periods of margin), and can
+    never loosen the machine's own bounds."""
+    import time
+
+    import rclpy
+    from ehm_msgs.msg import CylinderTrajectory
+    from rclpy.parameter import Parameter
+
+    from ehm.nodes.common import TOPICS, make_executor, qos
+    from ehm.nodes.inprocess import build_graph
+    from ehm.sim.build import machine_model
+
+    mapping = _run("arm_square_8s", "C1", 600.0, {"mode": "realtime"})
+    vmin, vmax = machine_model(scenario_from_mapping(mapping)).velocity_bounds()
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        nodes = build_graph(mapping, None, context=ctx)
+        drv = rclpy.create_node("limits_driver", context=ctx)
+        planned = []
+        drv.create_subscription(CylinderTrajectory, TOPICS["planned"],
+                                lambda m: planned.append((time.monotonic(), np.array(m.velocity_min),
+                                                          np.array(m.velocity_max), np.array(m.velocity))), qos())
+        ex = make_executor("single", context=ctx)
+        for n in [*nodes.values(), drv]:
+            ex.add_node(n)
+
+        def spin_for(seconds):
+            end = time.monotonic() + seconds
+            while time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.01)
+
+        def since(t0):
+            return [p for p in planned if p[0] > t0 + 0.3]
+
+        planner = nodes["planner"]
+        spin_for(2.0)
+        assert planned, "no planned samples"
+        assert planner.layer.planner._obs is not None, "the planner never observed the hydraulic state"
+        lo = np.array([p[1] for p in planned])
+        hi = np.array([p[2] for p in planned])
+        assert np.all(hi <= vmax) and np.all(lo >= vmin) and np.any(hi == vmax)   # the machine's bounds
+
+        for bad in ([Parameter("limits.speed_scale", value=1.5)], [Parameter("limits.speed_scale", value=0.0)],
+                    [Parameter("limits.speed_cap", value=[0.1, 0.1])],
+                    [Parameter("limits.speed_cap", value=[0.1, -0.1, 0.1])]):
+            res = planner.set_parameters(bad)
+            assert not res[0].successful and "rejected" in res[0].reason
+        assert planner.layer.planner.operator_limit.speed_scale == 1.0
+
+        t0 = time.monotonic()
+        assert planner.set_parameters([Parameter("limits.speed_scale", value=0.5)])[0].successful
+        spin_for(1.5)
+        late = since(t0)
+        assert late
+        for _, lo, hi, v in late:
+            assert np.all(hi <= 0.5 * vmax + 1e-12) and np.all(lo >= 0.5 * vmin - 1e-12)
+        # caps above the machine's bounds and scale 1: the machine's bounds again, never wider
+        t1 = time.monotonic()
+        assert planner.set_parameters([Parameter("limits.speed_scale", value=1.0),
+                                       Parameter("limits.speed_cap", value=[1.0, 1.0, 1.0])])[0].successful
+        spin_for(1.0)
+        for _, lo, hi, v in since(t1):
+            assert np.all(hi <= vmax) and np.all(lo >= vmin)
+        ex.shutdown()
+        for n in [*nodes.values(), drv]:
+            n.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
