@@ -36,7 +36,13 @@ def test_machine_bounds_graph_equals_offline_loop(tmp_path, variant):
     from ehm.sim.build import machine_model
     vmin, vmax = machine_model(scenario_from_mapping(mapping)).velocity_bounds()
     assert np.all(rd.v_max <= vmax) and np.all(rd.v_min >= vmin)
-    assert np.any(rd.v_max == vmax) and np.any(rd.v_min == vmin)
+    if variant == "C1_jerk":   # the third order shares the pump statically: λ = Q / Σ max(A_h v_max, A_r |v_min|)
+        m = machine_model(scenario_from_mapping(mapping))
+        lam = m.pump_flow_max / sum(max(ah * vh, ar * -vl) for ah, ar, vh, vl in
+                                    zip(m.head_area, m.rod_area, vmax, vmin))
+        assert np.allclose(rd.v_max, lam * vmax, rtol=1e-12) and lam < 1.0
+    else:
+        assert np.any(rd.v_max == vmax) and np.any(rd.v_min == vmin)
 
 
 @pytest.mark.timing
