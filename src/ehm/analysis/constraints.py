@@ -56,8 +56,10 @@ def constraint_report(rd, model, pump_flow_max: float | None = None) -> dict:
     for i, name in enumerate(rd.names):
         up = float(np.max(vp[:, i]) / vmax[i])
         down = float(np.min(vp[:, i]) / vmin[i])
-        in_force_up = float(np.max(np.where(rd.v_max[:, i] > 0, vp[:, i] / rd.v_max[:, i], 0.0)))
-        in_force_down = float(np.max(np.where(rd.v_min[:, i] < 0, vp[:, i] / rd.v_min[:, i], 0.0)))
+        # against the bounds in force where they are open (a flow share of zero closes one side)
+        hi_i, lo_i = rd.v_max[:, i], rd.v_min[:, i]
+        in_force_up = float(np.max(np.divide(vp[:, i], hi_i, out=np.zeros_like(hi_i), where=hi_i > 0)))
+        in_force_down = float(np.max(np.divide(vp[:, i], lo_i, out=np.zeros_like(lo_i), where=lo_i < 0)))
         out["cylinders"][name] = {
             "v_max_machine": float(vmax[i]), "v_min_machine": float(vmin[i]),
             "share_of_v_max": up, "share_of_v_min": down,
