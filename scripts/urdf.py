@@ -41,9 +41,11 @@ def main(argv=None) -> int:
     try:
         planner = None
         if a.scenario:
+            from ehm.sim.build import planner_envelope
             from ehm.sim.scenario import load_runs
 
-            planner = next(iter(load_runs(a.scenario).values())).planner
+            # the resolved bounds (with planner.bounds: machine the scenario's v_min/v_max are only caps)
+            planner = planner_envelope(next(iter(load_runs(a.scenario).values())))
         tree = load_tree(a.machine, a.hydraulics, a.visual, planner)
     except (ConfigError, ValueError, KeyError) as exc:
         print(f"[urdf] error: {exc}", file=sys.stderr)
