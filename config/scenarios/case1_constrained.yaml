@@ -8,7 +8,7 @@ mode: sim
 rates: {control: 1000.0, planner: 100.0, command: 20.0}
 plant:
   kind: cylinder
-  machine: config/machine/single_cylinder.yaml
+  machine: config/machine/single_cylinder_as_built.yaml   # as built; the controller has the data sheet
   initial_position: [0.05]
   seed: 0
 command:

@@ -13,7 +13,7 @@ mode: sim
 rates: {control: 1000.0, planner: 100.0, command: 20.0}
 plant:
   kind: cylinder
-  machine: config/machine/single_cylinder.yaml
+  machine: config/machine/single_cylinder_as_built.yaml   # as built; the controller has the data sheet
   initial_position: [0.25]
   force_profile:
     - {kind: step, amplitude: 1000.0, start_time: 2.0}   # N, positive pushes the rod out

@@ -29,12 +29,15 @@ from pathlib import Path
 import yaml
 
 from ehm.config import REPO_ROOT
-from ehm.nodes import SUPERVISOR_ENV
+from ehm.nodes import PROGRESS_PREFIX, SUPERVISOR_ENV  # noqa: F401 (PROGRESS_PREFIX: public here too)
 from ehm.rosparams import params_file
-from ehm.sim.scenario import expand_variants, load_scenario_mapping, scenario_from_mapping
+from ehm.sim.scenario import expand_variants, load_scenario_mapping, resolve_scenario, scenario_from_mapping
+from ehm.sim.schedule import wait_for_conditions  # noqa: F401 (derived from the schedule; public here too)
 
 NODES = ("recorder", "command", "planner", "controller", "actuation")
-PROGRESS_PREFIX = "EHM_PROGRESS "
+#: Started beside them unless a run is made without it (outside the lockstep chain, like the recorder):
+#: the machine for ROS tools (/joint_states, /tf, /tf_static, /robot_description, markers).
+TOOL_NODES = ("description",)
 
 
 @dataclass
@@ -52,28 +55,23 @@ class RunResult:
         return not self.died and not self.interrupted and self.exit_codes.get("actuation") == 0
 
 
-def wait_for_conditions(record: bool, scenario) -> list[str]:
-    """Subscriber counts the actuation node waits for before the lockstep starts, for a Scenario: the
-    command node reads the state batches where it needs every state (the arm,
-    ``ehm.sim.build.command_takes_every_state``) besides the planner-tick states; the controller reads
-    /ehm/hydraulics only if its law reads pressures (``ehm.sim.build.controller_reads_pressures``)."""
-    from ehm.sim.build import build_controller, command_takes_every_state, controller_reads_pressures
+def realtime_wait_for(record: bool, scenario) -> list[str]:
+    """Subscriber counts the CAN bridge node (in the actuation node's place) waits for before it starts a
+    real-time run: the state's readers (controller, planner, command node) and the plan's and the
+    setpoints' (a node still compiling its kernels would otherwise miss the run's start)."""
+    from ehm.sim.build import build_controller, controller_reads_pressures
 
     r = 1 if record else 0
-    c = 1 if command_takes_every_state(scenario.plant) else 0
     h = 1 if controller_reads_pressures(build_controller(scenario)) else 0
     h += 1 if scenario.planner.bounds == "machine" else 0     # the planner's machine-derived bounds
-    return [f"/ehm/cylinder_states:{1 + r}", "/ehm/cylinder_states/planner_rate:2",
-            f"/ehm/cylinder_states/batch:{c}", f"/ehm/hydraulics:{h + r}", f"/ehm/setpoints:{1 + r}",
-            f"/ehm/planned:{1 + r}", f"/ehm/valve_commands:{1 + r}"] + \
-        ([f"/ehm/controller_state:{r}", f"/clock:{r}", f"/ehm/end_effector/measured:{r}",
-          f"/ehm/end_effector/desired:{r}"] if record else [])
+    return [f"/ehm/cylinder_states:{3 + r}", f"/ehm/hydraulics:{h + r}", f"/ehm/planned:{1 + r}",
+            f"/ehm/setpoints:{1 + r}"]
 
 
 #: Scheduling niceness per node process. The recorder is outside the lockstep chain: on a busy machine it
 #: yields the CPU to the nodes the tick waits for and catches up from its 10 s keep-last history (a
 #: recorder that falls further behind loses its oldest messages, never slows the control loop).
-NICENESS = {"recorder": 10}
+NICENESS = {"recorder": 10, "description": 10}
 
 
 def pinned_cpus(pin: bool) -> dict[str, set[int]]:
@@ -132,14 +130,24 @@ class GraphRun:
     """One run of the graph (one variant)."""
 
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
-                 domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True):
+                 domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True,
+                 description: bool = True):
         self.name = name
+        self.description = description
         self.mapping = mapping
-        self.scenario = scenario_from_mapping(mapping)
+        #: what the nodes receive: the run with its files inline (a node needs no config/ checkout)
+        self.resolved = resolve_scenario(mapping)
+        self.scenario = scenario_from_mapping(self.resolved)
         # validate everything before starting anything: build the run's core objects once (~0.1 s)
         from ehm.sim.loop import ClosedLoop
 
         ClosedLoop(self.scenario)
+        if description:   # and the machine description (its files), which the description node builds
+            from ehm.description.view import DescriptionConfig, build_view
+            from ehm.sim import build
+
+            with build.section("description"):
+                build_view(self.scenario, DescriptionConfig().visual)
         self.out = Path(out)
         self.record = record
         self.executor = executor
@@ -155,20 +163,27 @@ class GraphRun:
         pdir = self.out / "params"
         pdir.mkdir(parents=True, exist_ok=True)
         files = {}
-        for node in NODES:
+        for node in NODES + (TOOL_NODES if self.description else ()):
             if node == "recorder":
                 if not self.record:
                     continue
                 cfg = {"output": str(self.out / "bag"), "executor": self.executor,
                        "best_effort": bool(self.extra.get("all", {}).get("best_effort", False)),
-                       "run": {"name": self.name, "scenario": self.mapping}}   # the bag's run record
+                       "run": {"name": self.name, "scenario": self.resolved}}   # the bag's run record
             else:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
                 if node == "actuation" and self.scenario.mode == "sim":
                     opts.setdefault("wait_for", wait_for_conditions(self.record, self.scenario))
-                cfg = {"scenario": self.mapping, "node": opts}
+                elif node == "actuation" and self.scenario.actuation.kind == "can":
+                    opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario))
+                cfg = {"scenario": self.resolved, "node": opts}
             f = pdir / f"{node}.yaml"
-            f.write_text(yaml.safe_dump(params_file(node, cfg), sort_keys=False))
+            ros_name = node
+            if self.scenario.actuation.kind == "can":   # the CAN bridge node plays the actuation node
+                from ehm.hardware.launch import role_module
+
+                ros_name = role_module(node, self.scenario)
+            f.write_text(yaml.safe_dump(params_file(ros_name, cfg), sort_keys=False))
             files[node] = f
         return files
 
@@ -181,13 +196,19 @@ class GraphRun:
         env = node_env(self.domain_id)
         py = python_executable()
         pins = pinned_cpus(self.pin)
+        module = {node: node for node in files}
+        if self.scenario.actuation.kind == "can":   # bridge node (+ simulated ECU) in the actuation node's place
+            from ehm.hardware.launch import role_module, start_can_processes
+
+            start_can_processes(self, env, py)
+            module = {node: role_module(node, self.scenario) for node in files}
         for node, f in files.items():
             log = self.out / "logs" / f"{node}.log"
             self.logs[node] = log
             fh = open(log, "wb")  # noqa: SIM115 - closed in stop()
             nice, cpus = NICENESS.get(node, 0), pins.get(node)
             self.procs[node] = subprocess.Popen(
-                [py, "-m", f"ehm.nodes.{node}", "--ros-args", "--params-file", str(f)],
+                [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "--params-file", str(f)],
                 stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True,
                 preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
             fh.close()
@@ -325,7 +346,8 @@ class GraphRun:
         if self.domain_id is not None:
             os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
         ok = run_inprocess(self.mapping, res.bag if self.record else None, self.executor,
-                           timeout=timeout or 3600.0, node_options=self.extra, run_name=self.name)
+                           timeout=timeout or 3600.0, node_options=self.extra, run_name=self.name,
+                           description=self.description)
         res.wall_time = time.monotonic() - t0
         res.sim_time = self.scenario.duration if ok else 0.0
         res.exit_codes = {"graph": 0 if ok else 1, "actuation": 0 if ok else 1}
@@ -338,7 +360,8 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
                       record: bool = True, executor: str = "events", timeout: float | None = None,
                       show_progress: bool = True, overrides: dict | None = None,
                       domain_id: int | None = None, single_process: bool = False,
-                      node_options: dict | None = None, pin: bool = True) -> list[RunResult]:
+                      node_options: dict | None = None, pin: bool = True,
+                      description: bool = True) -> list[RunResult]:
     """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>)."""
     from ehm.sim.scenario import deep_merge
 
@@ -356,7 +379,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
     single = len(runs) == 1
     for v in selected:
         g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
-                     domain_id=domain_id, extra_node_options=node_options, pin=pin)
+                     domain_id=domain_id, extra_node_options=node_options, pin=pin, description=description)
         if single_process:
             results.append(g.run_single_process(timeout=timeout))
         else:

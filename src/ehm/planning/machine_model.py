@@ -42,14 +42,22 @@ class MachineModel:
     @classmethod
     def from_files(cls, machine_file, hydraulics_file) -> "MachineModel":
         """From an arm machine YAML (geometry, inertia, machine) and its hydraulics YAML."""
-        from ehm.config import from_mapping, load_yaml
-        from ehm.kinematics.geometry import load_arm
+        from ehm.config import load_yaml
+
+        return cls.from_mappings(load_yaml(machine_file), load_yaml(hydraulics_file), str(machine_file))
+
+    @classmethod
+    def from_mappings(cls, machine: dict, hydraulics: dict, where: str = "the machine data") -> "MachineModel":
+        """From the content of an arm machine file (geometry, inertia, machine) and of its hydraulics file
+        (a resolved scenario carries both inline: no file is read)."""
+        from ehm.config import from_mapping
+        from ehm.kinematics.geometry import arm_from_mapping
         from ehm.plant.arm_dynamics import WorkingArmDynamics
         from ehm.plant.load_sensing import LoadSensingParams
 
-        data = load_yaml(hydraulics_file)
+        data = hydraulics
         hyd = from_mapping(LoadSensingParams, data.get("hydraulics", data), "hydraulics")
-        dyn = WorkingArmDynamics(load_arm(machine_file))
+        dyn = WorkingArmDynamics(arm_from_mapping(machine, where))
         cyls = tuple(dyn.cylinders)
         if [s.name for s in hyd.sections] != list(dyn.names):
             raise ValueError(f"hydraulics sections {hyd.names} do not match the arm's cylinders {dyn.names}")

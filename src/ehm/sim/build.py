@@ -10,8 +10,8 @@ import dataclasses
 
 import numpy as np
 
-from ehm.config import ConfigError, from_mapping, load_yaml
-from ehm.sim.scenario import PlantConfig, Scenario, deep_merge, resolve_path
+from ehm.config import ConfigError, from_mapping
+from ehm.sim.scenario import PlantConfig, Scenario, deep_merge
 
 
 @contextlib.contextmanager
@@ -29,7 +29,7 @@ def section(key: str):
 
 def plant_mapping(cfg: PlantConfig) -> dict:
     """The plant's 'true' parameter mapping: its machine file's ``plant`` section + overrides."""
-    data = load_yaml(resolve_path(cfg.machine))
+    data = cfg.machine_mapping()
     return deep_merge(data.get("plant", data), cfg.overrides)
 
 
@@ -40,10 +40,10 @@ def build_force_profile(cfg: PlantConfig):
 
 
 def build_arm_dynamics(cfg: PlantConfig):
-    from ehm.kinematics import load_arm
+    from ehm.kinematics.geometry import arm_from_mapping
     from ehm.plant.arm_dynamics import WorkingArmDynamics
 
-    return WorkingArmDynamics(load_arm(resolve_path(cfg.machine)))
+    return WorkingArmDynamics(arm_from_mapping(cfg.machine_mapping(), cfg.machine))
 
 
 def command_takes_every_state(cfg: PlantConfig) -> bool:
@@ -64,9 +64,11 @@ def build_kinematics(cfg: PlantConfig):
     if cfg.kind != "arm":
         return None
     from ehm.kinematics import ArmGeometry, ArmKinematics
-    from ehm.config import load
 
-    return ArmKinematics(load(ArmGeometry, resolve_path(cfg.machine), section="geometry"))
+    data = cfg.machine_mapping()
+    if "geometry" not in data:
+        raise ConfigError("geometry", f"missing section in {cfg.machine}")
+    return ArmKinematics(from_mapping(ArmGeometry, data["geometry"], "geometry"))
 
 
 def build_plant(cfg: PlantConfig):
@@ -81,25 +83,28 @@ def build_plant(cfg: PlantConfig):
         from ehm.plant.arm_plant import WorkingArmPlant
         from ehm.plant.load_sensing import LoadSensingParams
 
-        if not cfg.hydraulics:
-            raise ConfigError("plant.hydraulics", "the arm needs a hydraulics file")
-        data = load_yaml(resolve_path(cfg.hydraulics))
+        data = cfg.hydraulics_mapping()
         hyd = from_mapping(LoadSensingParams, deep_merge(data.get("hydraulics", data), cfg.overrides),
                            "plant.hydraulics")
         plant = WorkingArmPlant(hyd, build_arm_dynamics(cfg), force_profile=fp, seed=cfg.seed)
+    x0 = initial_position(cfg)
+    if x0.size != len(plant.names):
+        raise ValueError(f"plant.initial_position needs {len(plant.names)} entries, got {x0.size}")
+    plant.reset(x0 if x0.size > 1 else float(x0[0]))
+    return plant
+
+
+def initial_position(cfg: PlantConfig) -> np.ndarray:
+    """Cylinder positions [m] at t = 0: ``initial_position``, or the IK of ``initial_pose`` (ConfigError
+    naming plant.initial_pose if it is not reachable)."""
     if cfg.initial_pose:
         from ehm.kinematics import ToolPose
 
         ik = build_kinematics(cfg).inverse(ToolPose(*cfg.initial_pose))
         if not ik.reachable:
             raise ConfigError("plant.initial_pose", f"not reachable: {ik.reason}")
-        x0 = np.asarray(ik.cylinder_positions, dtype=float)
-    else:
-        x0 = np.asarray(cfg.initial_position, dtype=float)
-    if x0.size != len(plant.names):
-        raise ValueError(f"plant.initial_position needs {len(plant.names)} entries, got {x0.size}")
-    plant.reset(x0 if x0.size > 1 else float(x0[0]))
-    return plant
+        return np.asarray(ik.cylinder_positions, dtype=float)
+    return np.asarray(cfg.initial_position, dtype=float)
 
 
 def cylinder_areas(plant) -> tuple[np.ndarray, np.ndarray]:
@@ -115,12 +120,34 @@ def plant_cylinders(plant):
     return (plant.params.geometry,)
 
 
+def cylinder_geometry(cfg: PlantConfig) -> tuple:
+    """CylinderGeometry of each cylinder (signal order) from the plant's machine data, without building
+    the plant (the planner needs the areas and strokes only). The plant's initial state is checked as well
+    (:func:`initial_position`), so that every node refuses a scenario whose start is impossible."""
+    initial_position(cfg)
+    if cfg.kind == "cylinder":
+        from ehm.plant import CylinderPlantParams
+
+        return (from_mapping(CylinderPlantParams, plant_mapping(cfg), "plant").geometry,)
+    from ehm.kinematics.geometry import arm_from_mapping
+
+    return tuple(arm_from_mapping(cfg.machine_mapping(), cfg.machine).geometry.cylinders)
+
+
+def geometry_arrays(cylinders) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(head areas [m²], rod areas [m²], strokes [m]) of CylinderGeometry objects."""
+    return (np.array([c.head_area for c in cylinders]), np.array([c.rod_area for c in cylinders]),
+            np.array([c.stroke for c in cylinders]))
+
+
 def strokes(plant) -> np.ndarray:
     """Stroke [m] of each of the plant's cylinders."""
     return np.array([c.stroke for c in plant_cylinders(plant)])
 
 
 def build_source(sc: Scenario, kinematics=None):
+    if sc.command.mode == "trajectory":   # goals: ehm.command.goal_source (needs strokes and bounds)
+        return build_trajectory_source(sc, kinematics)
     from ehm.command import make_setpoint_source
 
     return make_setpoint_source(sc.command.mode, sc.command.params, kinematics)
@@ -156,7 +183,7 @@ def machine_model(sc: Scenario):
 
     if sc.plant.kind != "arm" or not sc.plant.hydraulics:
         raise ConfigError("planner.bounds", "bounds: machine needs the arm with its hydraulics file")
-    return MachineModel.from_files(resolve_path(sc.plant.machine), resolve_path(sc.plant.hydraulics))
+    return MachineModel.from_mappings(sc.plant.machine_mapping(), sc.plant.hydraulics_mapping(), sc.plant.machine)
 
 
 def planner_envelope(sc: Scenario):
@@ -173,3 +200,22 @@ def build_controller(sc: Scenario):
     from ehm.control import make_controller
 
     return make_controller(sc.controller.kind, sc.controller.params(), sc.names)
+
+
+def machine_strokes(cfg: PlantConfig) -> np.ndarray:
+    """Stroke [m] of each cylinder, from the machine file (without building the plant)."""
+    if cfg.kind == "arm":
+        return np.asarray(build_kinematics(cfg).stroke, dtype=float)
+    from ehm.plant import CylinderPlantParams
+
+    return np.array([from_mapping(CylinderPlantParams, plant_mapping(cfg), "plant").geometry.stroke])
+
+
+def build_trajectory_source(sc: Scenario, kinematics=None):
+    """The ``trajectory`` command mode's source (its scheduled goals checked from the initial state)."""
+    from ehm.command.goal_source import build_trajectory_source as build, motion_limits
+
+    with section("plant"):
+        x0 = initial_position(sc.plant)
+        stroke = machine_strokes(sc.plant)
+    return build(sc.command.trajectory, sc.names, stroke, motion_limits(sc), kinematics, x0)

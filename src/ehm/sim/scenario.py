@@ -17,15 +17,21 @@ and from which the offline loop (:mod:`ehm.sim.loop`) builds the same core objec
       initial_position: [0.05]    # cylinder positions at t = 0 [m], or for the arm
       initial_pose: []            #   the tool pose [x, z, pitch] at t = 0 (through the IK)
       seed: 0                     # sensor-noise RNG seed
-    command: {mode: profile, reference_hold: soh, profile: {...}}   # or task: {...} / teleop: {...}
+    command: {mode: profile, reference_hold: soh, profile: {...}}   # or task / teleop / trajectory: {...}
                                   # reference_hold: zoh | foh | soh (ehm.sim.layers.PlanningLayer)
     planner: {v_min: [...], v_max: [...], a_min: [...], a_max: [...], synchronised: false,
               pump_flow_max: null, backend: auto}          # backend: auto | numba | python (ehm.jit)
     controller: {kind: arc, params_file: null, overrides: {}}       # params_file default config/control/<kind>.yaml
+    actuation: {kind: sim}        # sim: the actuation node's plant | can: the CAN bridge node (ActuationConfig)
     variants: {C1: {controller: {kind: arc}}, C2: {controller: {kind: drc}}}   # optional
 
 ``variants`` name runs that differ from the base by a deep-merged patch (C1 vs C2 ...); a scenario
 without variants is a single run named after the scenario.
+
+Self-contained runs: :func:`resolve_scenario` puts the content of every file a run names into the mapping
+(``plant.machine_data``, ``plant.hydraulics_data``, ``controller.params_data``: the whole files, as
+loaded); a resolved mapping needs no ``config/`` checkout, and it is what the nodes receive. Where those
+keys are set, the files are not read.
 """
 
 from __future__ import annotations
@@ -104,6 +110,21 @@ class PlantConfig:
     initial_position: tuple[float, ...] = ()
     initial_pose: tuple[float, ...] = ()
     seed: int = 0
+    #: the machine / hydraulics file's content (set by :func:`resolve_scenario`; empty: read the file)
+    machine_data: dict[str, Any] = field(default_factory=dict)
+    hydraulics_data: dict[str, Any] = field(default_factory=dict)
+
+    def machine_mapping(self) -> dict:
+        """The machine file's content (inline if resolved)."""
+        return self.machine_data or load_yaml(resolve_path(self.machine))
+
+    def hydraulics_mapping(self) -> dict:
+        """The hydraulics file's content (inline if resolved); ConfigError if the plant has none."""
+        if self.hydraulics_data:
+            return self.hydraulics_data
+        if not self.hydraulics:
+            raise ConfigError("plant.hydraulics", "the arm needs a hydraulics file")
+        return load_yaml(resolve_path(self.hydraulics))
 
     def validate(self):
         if bool(self.initial_position) == bool(self.initial_pose):
@@ -115,11 +136,13 @@ class PlantConfig:
 
 @dataclass(frozen=True)
 class CommandConfig:
-    mode: Literal["profile", "task", "teleop"]
+    mode: Literal["profile", "task", "teleop", "trajectory"]
     reference_hold: Literal["zoh", "foh", "soh"] = "soh"
     profile: dict[str, Any] = field(default_factory=dict)
     task: dict[str, Any] = field(default_factory=dict)
     teleop: dict[str, Any] = field(default_factory=dict)
+    #: trajectory goals (FollowJointTrajectory, scheduled goals): ehm.command.goal_source
+    trajectory: dict[str, Any] = field(default_factory=dict)
 
     @property
     def params(self) -> dict:
@@ -158,20 +181,50 @@ class ControllerConfig:
     kind: Literal["arc", "drc", "lightweight", "open_loop", "pid"]
     params_file: Optional[str] = None
     overrides: dict[str, Any] = field(default_factory=dict)
+    #: the params file's content (set by :func:`resolve_scenario`; empty: read the file)
+    params_data: dict[str, Any] = field(default_factory=dict)
 
     @property
     def section(self) -> str:
         """Section of the params file holding this controller's parameters ("drc" reads "arc")."""
         return "arc" if self.kind == "drc" else self.kind
 
+    @property
+    def params_path(self) -> str:
+        return self.params_file or f"config/control/{self.section}.yaml"
+
     def params(self) -> dict:
         """The controller's parameter mapping: the ``<section>`` of its params file (default
         ``config/control/<section>.yaml``) deep-merged with the overrides."""
-        path = resolve_path(self.params_file or f"config/control/{self.section}.yaml")
-        data = load_yaml(path)
+        path = self.params_path
+        data = self.params_data or load_yaml(resolve_path(path))
         if self.section not in data:
             raise ConfigError("controller.params_file", f"{path} has no section '{self.section}'")
         return deep_merge(data[self.section], self.overrides)
+
+
+@dataclass(frozen=True)
+class ActuationConfig:
+    """Who plays the actuation layer. kind ``sim``: the actuation node steps the simulated plant; ``can``:
+    the CAN hardware bridge node (``ehm.nodes.can_bridge``) talks to a valve ECU over the bus of the
+    machine file's ``can:`` section (real time only). ecu (kind can): ``simulated`` — scripts/run.py also
+    starts the simulated ECU (``python -m ehm.hardware.ecu``) behind the bus; ``machine`` — a real ECU is
+    on the bus. ecu_fifo / bridge_fifo: SCHED_FIFO priority of the simulated ECU process / of the bridge
+    node's process (0: normal scheduler; where it is not permitted the process warns and runs on the
+    normal one). can: patch deep-merged onto the ``can:`` section (e.g. ``{bus: {interface: ehm_loopback,
+    channel: case1}}``)."""
+
+    kind: Literal["sim", "can"] = "sim"
+    ecu: Literal["simulated", "machine"] = "simulated"
+    ecu_fifo: int = 50
+    bridge_fifo: int = 40
+    can: dict[str, Any] = field(default_factory=dict)
+
+    def validate(self):
+        for name in ("ecu_fifo", "bridge_fifo"):
+            if not 0 <= getattr(self, name) <= 99:
+                raise ValueError(f"{name} must be a SCHED_FIFO priority in [0, 99] (0: normal), "
+                                 f"got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
@@ -186,10 +239,13 @@ class Scenario:
     mode: Literal["sim", "realtime"] = "sim"
     rates: Rates = Rates()
     variants: dict[str, Any] = field(default_factory=dict)
+    actuation: ActuationConfig = ActuationConfig()
 
     def validate(self):
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise ValueError(f"duration must be > 0 s, got {self.duration}")
+        if self.actuation.kind == "can" and self.mode != "realtime":
+            raise ValueError("actuation.kind 'can' needs mode: realtime (a bus and its ECU run on the wall clock)")
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -214,6 +270,39 @@ def expand_variants(data: Mapping[str, Any]) -> dict[str, dict]:
     if not variants:
         return {str(base.get("name", "run")): base}
     return {str(k): deep_merge(base, v or {}) for k, v in variants.items()}
+
+
+def resolve_scenario(data: Mapping[str, Any]) -> dict:
+    """The run mapping ``data`` with the content of every file it names inline (see the module docstring):
+    validated first (ConfigError naming the key); idempotent."""
+    sc = scenario_from_mapping(data)
+    out = copy.deepcopy(dict(data))
+    plant = out.setdefault("plant", {})
+    plant["machine_data"] = sc.plant.machine_mapping()
+    if sc.plant.hydraulics or sc.plant.hydraulics_data:
+        plant["hydraulics_data"] = sc.plant.hydraulics_mapping()
+    ctrl = out.setdefault("controller", {})
+    ctrl["params_data"] = sc.controller.params_data or load_yaml(resolve_path(sc.controller.params_path))
+    if sc.command.mode == "trajectory":   # the goal executor's parameter file too
+        from ehm.command.goal_source import resolve_trajectory
+
+        out["command"]["trajectory"] = resolve_trajectory(out["command"].get("trajectory", {}))
+    return out
+
+
+#: the keys :func:`resolve_scenario` adds (section, key)
+RESOLVED_KEYS = (("plant", "machine_data"), ("plant", "hydraulics_data"), ("controller", "params_data"))
+
+
+def unresolved(data: Mapping[str, Any]) -> dict:
+    """``data`` without the inline file contents of :func:`resolve_scenario` (the scenario as written)."""
+    out = copy.deepcopy(dict(data))
+    for section, key in RESOLVED_KEYS:
+        if isinstance(out.get(section), dict):
+            out[section].pop(key, None)
+    if isinstance(out.get("command"), dict) and isinstance(out["command"].get("trajectory"), dict):
+        out["command"]["trajectory"].pop("params_data", None)
+    return out
 
 
 def load_runs(path: str | Path) -> dict[str, Scenario]:
