@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from ehm.planning import jerk_law as law
@@ -92,6 +92,9 @@ bounds = st.tuples(st.floats(0.02, 0.3), st.floats(0.02, 0.3), st.floats(0.1, 3.
 
 @settings(max_examples=50, deadline=None)
 @given(bounds, st.floats(1e-5, 0.3), st.sampled_from([-1.0, 1.0]))
+# found by hypothesis: a_max < j_max·T/4, the braking step through a = 0 ends clipped at a_max (v_min was
+# crossed by 7.4e-7 m/s before the braking jerk of the jerk box was capped at 4·a_max/T)
+@example((0.25, 0.125, 0.1015625, 1.046875, 41.0), 0.25, -1.0)
 def test_rest_to_rest_arrival_against_ruckig(b, dist, sign):
     vmax, vn, amax, an, jmax = b
     vmin, amin = -vn, -an
@@ -112,6 +115,7 @@ def test_rest_to_rest_arrival_against_ruckig(b, dist, sign):
 @settings(max_examples=20, deadline=None)
 @given(bounds, st.lists(st.tuples(st.floats(-0.5, 0.5), st.floats(-0.05, 0.05), st.integers(5, 80)),
                         min_size=1, max_size=6))
+@example((0.25, 0.0625, 0.109375, 2.0, 45.0), [(0.5, 0.0, 5), (0.0, 0.0, 5)])
 def test_moving_references_and_changing_bounds_never_violate(b, legs):
     vmax, vn, amax, an, jmax = b
     p = JerkFilterPlanner(T, -vn, vmax, -an, amax, -jmax, jmax, n_axes=2, backend="numba")

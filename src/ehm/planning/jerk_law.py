@@ -18,7 +18,10 @@ increasing in the jerk of the step, g(j) = stop_position(state after j). Each st
 
 1. the jerk box [j_lo, j_hi]: jerk bounds, the next acceleration inside [a_min, a_max], and the next
    velocity such that it can still be stopped at the jerk bound inside [v_min, v_max]
-   (``v⁺ + a⁺²/(2|j_min|) ≤ v_max`` for a⁺ ≥ 0, mirrored below; this set is invariant under braking);
+   (``v⁺ + a⁺²/(2 j_b) ≤ v_max`` for a⁺ ≥ 0, mirrored below, with the braking jerk
+   j_b = min(|j_min|, 4|a_min|/T): the step on which braking brings the acceleration through 0 may end
+   clipped at a_min, and this j_b keeps that step's velocity sample inside the bound; with it the set is
+   invariant under braking on the sampling grid);
 2. a three-step dead-beat landing: if the jerks j₀, j₁, j₂ that put the error exactly at (0, 0, 0) in
    three steps lie in the jerk bounds and keep every sample inside the velocity and acceleration bounds,
    j = j₀ (arrival exactly on the reference);
@@ -196,8 +199,17 @@ def _next_stop(e, v, a, j, T, alo, ahi, jlo, jhi, sign):
 
 def jerk_box(T, v, a, vmin, vmax, amin, amax, jmin, jmax):
     """(j_lo, j_hi) [m/s³] of step 1 of the law for absolute velocity v [m/s] and acceleration a [m/s²]."""
-    # next acceleration u = a + T j: bounds on u from the velocity invariant set
+    # next acceleration u = a + T j: bounds on u from the velocity invariant set. The braking jerk of the
+    # set is capped at 4·|a_bound|/T: the step on which the acceleration crosses 0 ends clipped at the
+    # opposite acceleration bound (a_min below, a_max above), and the velocity sample after it stays
+    # inside the bound for every acceleration before it only if jb·T/4 ≤ |a_bound| (the sample's margin is
+    # T/2·(|a_bound| − jb·T/4) in the worst case, a = −jb·T/2)
     jb = -jmin
+    if amin < 0.0 and jb > -4.0 * amin / T:
+        jb = -4.0 * amin / T
+    jp = jmax
+    if amax > 0.0 and jp > 4.0 * amax / T:
+        jp = 4.0 * amax / T
     s = v + 0.5 * T * a - vmax
     if s <= 0.0:
         u_hi = jb * (-0.5 * T + math.sqrt(0.25 * T * T - 2.0 * s / jb))
@@ -205,7 +217,7 @@ def jerk_box(T, v, a, vmin, vmax, amin, amax, jmin, jmax):
         u_hi = 2.0 * (vmax - v) / T - a
     s = vmin - v - 0.5 * T * a
     if s <= 0.0:
-        u_lo = jmax * (0.5 * T - math.sqrt(0.25 * T * T - 2.0 * s / jmax))
+        u_lo = jp * (0.5 * T - math.sqrt(0.25 * T * T - 2.0 * s / jp))
     else:
         u_lo = 2.0 * (vmin - v) / T - a
     # the acceleration bounds have priority over the velocity bounds
