@@ -105,9 +105,6 @@ class TippingGovernor:
     x_p + λ(x_d − x_p) with the largest admissible λ in [0, 1) found by bisection (λ = 0: hold).
     """
 
-    #: Step [m] of the finite difference for the sign of ∂M̂/∂x_i.
-    GRADIENT_STEP = 1e-4
-
     def __init__(self, model, reserve: float, iterations: int = 14):
         self.model = model
         self.reserve = float(reserve)
@@ -126,13 +123,9 @@ class TippingGovernor:
         return self.predicted(x) <= -self.reserve
 
     def _rising(self, x) -> np.ndarray:
-        m0 = self.model.static_tipping_moment(x)
-        out = np.empty(len(x))
-        for i in range(len(x)):
-            e = np.array(x, dtype=float)
-            e[i] += self.GRADIENT_STEP
-            out[i] = 1.0 if self.model.static_tipping_moment(e) >= m0 else -1.0
-        return out
+        """+1 where M̂ rises with x_i at x, −1 where it falls (the analytic gradient: one joint-angle solve
+        instead of one tipping moment per axis)."""
+        return np.where(self.model.static_tipping_gradient(x) >= 0.0, 1.0, -1.0)
 
     def govern(self, planned, reference, stop=None) -> tuple[np.ndarray, bool]:
         """(governed reference [m], whether it differs from ``reference``); ``stop``: where braking now

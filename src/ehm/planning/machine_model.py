@@ -90,14 +90,12 @@ class MachineModel:
     def tipping_sensitivity(self, x) -> np.ndarray:
         """k_i = ∂M/∂ẍ_i [N·m/(m/s²)] at x [m] (eq. 3): the d'Alembert moment per unit cylinder acceleration."""
         q = self._q(x)
-        r = self.dynamics.kinematics.joint_jacobian(q)
-        m0 = self.dynamics.tipping_moment(q)
-        out = np.empty(self.n)
-        for j in range(self.n):
-            e = np.zeros(self.n)
-            e[j] = 1.0
-            out[j] = (self.dynamics.tipping_moment(q, None, e) - m0) / r[j]
-        return out
+        return self.dynamics.tipping_acceleration_sensitivity(q) / self.dynamics.kinematics.joint_jacobian(q)
+
+    def static_tipping_gradient(self, x) -> np.ndarray:
+        """∂M_s/∂x_i (n,) [N] at cylinder positions x [m] (each cylinder moves its own joint: ∂q_i/∂x_i = 1/r_i)."""
+        q = self._q(x)
+        return self.dynamics.static_tipping_gradient(q) / self.dynamics.kinematics.joint_jacobian(q)
 
     def static_tipping_moment(self, x) -> float:
         """Static tipping moment M_s(q) [N·m] at cylinder positions x [m] (positive = forward)."""

@@ -324,6 +324,37 @@ class WorkingArmDynamics:
         return self.gravity(q) / self.kinematics.joint_jacobian(q)
 
     # ----------------------------------------------------------- stability
+    def static_tipping_gradient(self, q) -> np.ndarray:
+        """∂M_s/∂q (3,) [N m/rad] of the static tipping moment (:meth:`tipping_moment` with qd = qdd = 0,
+        the counterweight held): M_s = const + g Σ_i m_i x_i(q), x_i the horizontal position of body i's
+        centre of mass, so ∂M_s/∂q_k = −g Σ_i m_i Σ_{j ≤ i, j ≥ k} s_ij sin(φ_ij) (the levers of x_i)."""
+        q1, q2, q3 = _floats3("q", q)
+        th = (q1, q1 + q2, q1 + q2 + q3)
+        g = self.gravity_acceleration
+        dth = [0.0, 0.0, 0.0]     # ∂M_s/∂θ_j (θ_j = q_1 + … + q_j)
+        for i in range(3):
+            levers = [(self._l[j], th[j], j) for j in range(i)] + [(self._r[i], th[i] + self._d[i], i)]
+            for s, phi, j in levers:
+                dth[j] -= g * self._m[i] * s * math.sin(phi)
+        return np.array([dth[0] + dth[1] + dth[2], dth[1] + dth[2], dth[2]])
+
+    def tipping_acceleration_sensitivity(self, q) -> np.ndarray:
+        """∂M/∂q̈ (3,) [N m/(rad/s²)] at q, q̇ = 0: the d'Alembert part of :meth:`tipping_moment` is linear in
+        q̈ there, M(q, 0, q̈) − M(q) = Σ_k q̈_k ∂M/∂q̈_k, with ∂M/∂α_j = Σ_i m_i s_ij (z_i sin φ_ij + x_i cos φ_ij)
+        + I_j (α_j = q̈_1 + … + q̈_j; x_i, z_i the centre of mass of body i, s_ij, φ_ij its levers)."""
+        q1, q2, q3 = _floats3("q", q)
+        th = (q1, q1 + q2, q1 + q2 + q3)
+        dal = [self._I[0], self._I[1], self._I[2]]
+        for i in range(3):
+            levers = [(self._l[j], th[j], j) for j in range(i)] + [(self._r[i], th[i] + self._d[i], i)]
+            x, z = self._o
+            for s, phi, _ in levers:
+                x += s * math.cos(phi)
+                z += s * math.sin(phi)
+            for s, phi, j in levers:
+                dal[j] += self._m[i] * s * (z * math.sin(phi) + x * math.cos(phi))
+        return np.array([dal[0] + dal[1] + dal[2], dal[1] + dal[2], dal[2]])
+
     def tipping_moment(self, q, qd=None, qdd=None, counterweight_position: typing.Optional[float] = None) -> float:
         """Moment about the front axle line (the y-axis through the base_link origin) [N m].
 
