@@ -63,6 +63,7 @@ def realtime_wait_for(record: bool, scenario) -> list[str]:
 
     r = 1 if record else 0
     h = 1 if controller_reads_pressures(build_controller(scenario)) else 0
+    h += 1 if scenario.planner.bounds == "machine" else 0     # the planner's machine-derived bounds
     return [f"/ehm/cylinder_states:{3 + r}", f"/ehm/hydraulics:{h + r}", f"/ehm/planned:{1 + r}",
             f"/ehm/setpoints:{1 + r}"]
 

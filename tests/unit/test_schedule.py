@@ -44,12 +44,14 @@ def _counts(wait_for):
 def test_wait_for_counts_every_reader_of_every_published_topic(mapping, record):
     """Oracle: the readers of each topic counted by hand from the node descriptions (docs/design.md):
     cylinder_states ← controller (+recorder); planner_rate ← command + planner; batch ← the arm's command
-    node; hydraulics ← a controller that reads pressures (+recorder); setpoints ← planner (+rec.); planned ←
-    controller (+rec.); valve_commands ← actuation (+rec.); the rest ← the recorder only."""
+    node; hydraulics ← a controller that reads pressures, a planner with bounds: machine (+recorder);
+    setpoints ← planner (+rec.); planned ← controller (+rec.); valve_commands ← actuation (+rec.); the rest ←
+    the recorder only."""
     sc = scenario_from_mapping(deep_merge(mapping, {"mode": "sim"}))
     r = int(record)
     h = int(sc.controller.kind in ("arc", "drc")
             or (sc.controller.kind == "lightweight" and sc.controller.params().get("pressure_damping", 0.0) > 0))
+    h += int(sc.planner.bounds == "machine")   # the planner's machine-derived bounds read /ehm/hydraulics
     want = {"/ehm/cylinder_states": 1 + r, "/ehm/cylinder_states/planner_rate": 2,
             "/ehm/cylinder_states/batch": int(sc.plant.kind == "arm"), "/ehm/hydraulics": h + r,
             "/ehm/setpoints": 1 + r, "/ehm/planned": 1 + r, "/ehm/valve_commands": 1 + r}

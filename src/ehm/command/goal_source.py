@@ -99,7 +99,9 @@ def motion_limits(scenario) -> MotionLimits:
     """The bounds a goal must respect: the scenario's planner bounds. The one place the command layer
     and the machine description read them (should the planner derive them from the machine, only this
     function changes)."""
-    return MotionLimits.of(scenario.planner)
+    from ehm.sim.build import planner_envelope
+
+    return MotionLimits.of(planner_envelope(scenario))
 
 
 class TrajectoryCommandSource:

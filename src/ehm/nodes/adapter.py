@@ -122,6 +122,32 @@ class LayerNode(Node):
         leaving the tick to wait for a valid one or the timeout."""
         return True
 
+    def live_parameters(self, defaults: dict, apply: Callable[[dict], str]) -> None:
+        """Declare the node parameters ``defaults`` (name → default) as live inputs: their values at start
+        and every later change go to ``apply(changes)`` (name → value), which returns a log line or raises
+        ValueError; a refused change keeps the values in force and is answered with the error (logged,
+        counted in ``errors``)."""
+        from rcl_interfaces.msg import SetParametersResult
+
+        for name, default in defaults.items():
+            if not self.has_parameter(name):
+                self.declare_parameter(name, default)
+        apply({n: self.get_parameter(n).value for n in defaults})
+
+        def on_set(params):
+            changes = {p.name: p.value for p in params if p.name in defaults}
+            if not changes:
+                return SetParametersResult(successful=True)
+            try:
+                self.get_logger().info(apply(changes))
+            except ValueError as exc:
+                self.errors += 1
+                self.get_logger().error(str(exc))
+                return SetParametersResult(successful=False, reason=str(exc))
+            return SetParametersResult(successful=True)
+
+        self.add_on_set_parameters_callback(on_set)
+
     def start_watchdog(self) -> None:
         if self.lockstep:
             self.create_timer(WATCH_PERIOD, self.ticker.watch)

@@ -7,7 +7,10 @@ wrong length or unknown/missing names are rejected with a logged error; the last
 release it plans from there to the next setpoint. Lockstep: planner tick k is processed when the state
 stamped t_k and, on command ticks, the setpoint stamped t_k have arrived (the schedule's planner layer); a
 setpoint missing for ``node.lockstep_timeout`` wall seconds → the last target is kept. The cylinders' areas
-and strokes come from the resolved scenario (no plant is built here).
+and strokes come from the resolved scenario (no plant is built here). With ``planner.bounds: machine`` the
+node also takes /ehm/hydraulics (lockstep: the planner ticks' messages, waited for like the state) and hands
+each planner tick's state to the planner, which recomputes its bounds from it; the parameters
+``limits.speed_scale`` and ``limits.speed_cap`` set a live operator limit (a bad value is refused).
 """
 
 from __future__ import annotations
@@ -38,6 +41,10 @@ class PlannerNode(LayerNode):
         self.state_topic = self.subscribe_input("state", on_value=self._first_state)
         self.subscribe_input("setpoint", lambda m: setpoint_from_msg(self.names, m),
                              "rejected setpoint (last valid target kept)")
+        if self.layer.observes:   # bounds: machine — the hydraulic state of every planner tick, live limits
+            self.subscribe_input("hyd", decimate=True)
+            self.live_parameters({"limits.speed_scale": 1.0, "limits.speed_cap": [float("inf")] * len(self.names)},
+                                 self._set_limits)
         self.initialised = False
         self.start_watchdog()
         if not self.lockstep:
@@ -47,6 +54,25 @@ class PlannerNode(LayerNode):
     @property
     def finished(self) -> bool:
         return self.ticker is not None and self.ticker.finished
+
+    def _set_limits(self, changes: dict) -> str:
+        from ehm.planning.constrained import updated_operator_limit
+
+        planner = self.layer.planner
+        planner.set_operator_limit(updated_operator_limit(planner.operator_limit, len(self.names), changes))
+        return f"live limit in force from the next planner tick: {planner.operator_limit}"
+
+    def _observe(self, js, hs) -> None:
+        """Hand a planner tick's measured state to the planner (its machine-derived bounds)."""
+        if not self.layer.observes or hs is None or js is None:
+            return
+        try:
+            err = self.layer.observe(measurement_from_msgs(self.names, js, hs), float(hs.tipping_moment))
+        except ValueError as exc:
+            err = f"hydraulic state rejected, the last one stays in force: {exc}"
+        if err:
+            self.errors += 1
+            self.get_logger().error(err, throttle_duration_sec=1.0)
 
     def _set_setpoint(self, t: float, sp) -> None:
         clipped = self.layer.set_setpoint(t, sp)
@@ -85,6 +111,7 @@ class PlannerNode(LayerNode):
             return
         if inputs.get("setpoint") is not None:
             self._set_setpoint(t, inputs["setpoint"])
+        self._observe(inputs["state"], inputs.get("hyd"))
         self.pub.publish(planned_msg(self.stamp(k), self.names, self._plan(t, inputs["state"])))
 
     def _realtime_tick(self):
@@ -95,6 +122,7 @@ class PlannerNode(LayerNode):
         sp = self.latest.pop("setpoint", None)
         if sp is not None:
             self._set_setpoint(t, sp)
+        self._observe(self.latest.get("state"), self.latest.get("hyd"))
         self.pub.publish(planned_msg(ns, self.names, self._plan(t, self.latest.get("state"))))
 
 

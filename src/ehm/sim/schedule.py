@@ -215,18 +215,21 @@ def layer_specs(scenario) -> Schedule:
         "plan", "planned", P, may_die=True,
         fallback="no plan: the last one is propagated until it is older than node.input_timeout, then "
                  "valves neutral"))
+    planner_inputs = [
+        InputSpec("state", "planner_rate_states", P, realtime_port="cylinder_states",
+                  fallback="no valid state to start from: nothing published for the tick"),
+        InputSpec("setpoint", "setpoints", C, may_die=True,
+                  fallback="keep the last target (its extrapolation rests after one command period)")]
+    if getattr(scenario.planner, "bounds", "") == "machine":   # bounds recomputed from each planner tick's state
+        planner_inputs.append(InputSpec("hyd", "hydraulics", P,
+                                        fallback="a rejected hydraulic state: the last bounds stay in force"))
     layers = {
         "command": LayerSpec(
             "command", C, tuple(command_inputs), ("setpoints", "ee_desired", "ee_measured"),
             estop="hold the measured positions (the source's clock stops); resume where it stopped",
             listens=tuple(listens)),
         "planner": LayerSpec(
-            "planner", P,
-            (InputSpec("state", "planner_rate_states", P, realtime_port="cylinder_states",
-                       fallback="no valid state to start from: nothing published for the tick"),
-             InputSpec("setpoint", "setpoints", C, may_die=True,
-                       fallback="keep the last target (its extrapolation rests after one command period)")),
-            ("planned",),
+            "planner", P, tuple(planner_inputs), ("planned",),
             estop="frozen at the measured state, at rest; after the release it plans from there"),
         "controller": LayerSpec(
             "controller", 1, tuple(controller_inputs), ("valve_commands", "controller_state"),
