@@ -12,6 +12,11 @@ the motion loop only needs a velocity law and an area:
 A = head area A1 when ẋ_r ≥ 0 (extending, flow into the head side) and rod area A2 otherwise (the
 task's convention: the area follows the *reference* direction, also when a feedback correction has
 the opposite sign). Q is clipped to ±flow_limit; ``saturated`` reports it.
+
+With downstream compensators (seed §4.2: "the desired actuator velocity (for downstream compensation)")
+the lightweight controller's ``compensation: downstream`` sends v itself (command mode ``"velocity"``,
+m/s) to a section whose valve electronics turn it into a spool opening (the plant's downstream circuit,
+:mod:`ehm.plant.load_sensing`); v is clipped to ±flow_limit/A with A of the direction of v.
 """
 
 from __future__ import annotations
@@ -80,6 +85,8 @@ class LightweightParams:
     the high-pass on the hydraulic force (> 0): static loads pass, the oscillation is fed back.
     bulk_modulus : data-sheet βe [Pa] of the stiffness k_h(x).
     cylinders : dict name -> LightweightCylinderModel.
+    compensation : "upstream" (valve input Q = v·A [m³/s], command mode "flow", eq. 4.16) or "downstream"
+    (valve input v [m/s], command mode "velocity", for downstream-compensated sections).
     """
 
     kp: float
@@ -89,9 +96,12 @@ class LightweightParams:
     pressure_damping: float = 0.0
     pressure_filter: float = 5.0
     bulk_modulus: float = 7.0e8
+    compensation: str = "upstream"
 
     def validate(self):
-        """Raise ValueError for negative gains or no cylinders."""
+        """Raise ValueError for negative gains, no cylinders or an unknown compensation."""
+        if self.compensation not in ("upstream", "downstream"):
+            raise ValueError(f"compensation must be 'upstream' or 'downstream', got {self.compensation!r}")
         if self.kp < 0.0 or self.kv < 0.0:
             raise ValueError(f"kp, kv must be >= 0, got {self.kp}, {self.kv}")
         if not self.cylinders:
@@ -175,7 +185,9 @@ class LightweightController:
     On a flow-fed cylinder (compensated meter-in) the hydraulic mode m_eff·ẍ = F_h, Ḟ_h = k_h·(v − ẋ) is
     nearly undamped; feeding back −g·F_h adds ζ = g·√(k_h·m_eff)/2 = ζ_p (closed form, tested). The gain is
     scheduled over the pose through the stroke position x (k_h(x) from the data-sheet volumes).
-    Q = v·A (A1 if ẋ_r ≥ 0 else A2), clipped to ±flow_limit [m³/s].
+    Q = v·A (A1 if ẋ_r ≥ 0 else A2), clipped to ±flow_limit [m³/s] (``compensation: upstream``, mode
+    ``"flow"``); or, for downstream-compensated sections (``compensation: downstream``, mode
+    ``"velocity"``), the valve input is v [m/s] itself, clipped to ±flow_limit/A (A of v's direction).
 
     Parameters
     ----------
@@ -203,6 +215,8 @@ class LightweightController:
         self._m = [params.cylinders[n] for n in self.names]
         #: reads the chamber pressures only when the pressure feedback is on
         self.reads_pressures = params.pressure_damping > 0.0
+        #: valve input: "flow" [m³/s] (upstream compensators) or "velocity" [m/s] (downstream)
+        self.mode = "velocity" if params.compensation == "downstream" else "flow"
         self.reset(None)
 
     @classmethod
@@ -234,7 +248,7 @@ class LightweightController:
         return 2.0 * p.pressure_damping / math.sqrt(kh * m.effective_mass)
 
     def update(self, ref, meas, dt) -> ControllerOutput:
-        """Flow command per cylinder [m³/s].
+        """Valve command per cylinder: flow [m³/s] (mode "flow") or velocity [m/s] (mode "velocity").
 
         Never raises for bad inputs: NaN/inf/missing/wrong-length data or dt ≤ 0 give 0, ``ok=False`` and a
         ``status`` text; the filters are then left unchanged.
@@ -250,6 +264,7 @@ class LightweightController:
         x, v = meas_v[0], meas_v[1]
         av = dt / (p.velocity_filter + dt)          # backward-Euler first-order filter
         af = p.pressure_filter * dt / (1.0 + p.pressure_filter * dt)
+        down = self.mode == "velocity"
         cmd, sat, e, ev = [0.0] * n, [False] * n, [0.0] * n, [0.0] * n
         vf_new, flp_new = list(self._vf), list(self._flp)
         for i, m in enumerate(self._m):
@@ -261,10 +276,14 @@ class LightweightController:
                 vin -= self.pressure_gain(i, x[i]) * (fh - flp)
                 flp_new[i] = flp
             vf_new[i] = vf
-            area = m.head_area if vr[i] >= 0.0 else m.rod_area
-            q, qm = vin * area, m.flow_limit
-            if q > qm or q < -qm:
-                q, sat[i] = (qm if q > 0 else -qm), True
+            if down:
+                vm = m.flow_limit / (m.head_area if vin > 0.0 else m.rod_area)
+                q = vin
+            else:
+                area = m.head_area if vr[i] >= 0.0 else m.rod_area
+                q, vm = vin * area, m.flow_limit
+            if q > vm or q < -vm:
+                q, sat[i] = (vm if q > 0 else -vm), True
             cmd[i], e[i], ev[i] = q, x[i] - xr[i], v[i] - vr[i]
         self._vf, self._flp = vf_new, flp_new
         return ControllerOutput(command=np.array(cmd), mode=self.mode, saturated=np.array(sat),

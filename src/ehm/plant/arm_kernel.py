@@ -35,8 +35,8 @@ from ehm.plant.valve import signed_sqrt as _ssqrt  # plain math: numba compiles 
 # ---- global parameter indices (G)
 G_DPC, G_TAU_C, G_BAND, G_TAU_P, G_QMAX, G_BETA, G_PT, G_DLT = range(8)
 G_LIM, G_PMIN, G_PMAX, G_PCRACK, G_KREL, G_STOPS, G_KES, G_CES = range(8, 16)
-G_PMAX_PUMP, G_MARGIN = 16, 17
-N_G = 18
+G_PMAX_PUMP, G_MARGIN, G_DOWN = 16, 17, 18
+N_G = 19
 # ---- per-section columns (S)
 S_SPOOL_ON, S_W2, S_2ZW, S_OV, S_A1, S_A2, S_L, S_V01, S_V02 = range(9)
 S_CI, S_B, S_FC, S_VCI, S_KIN_H, S_KIN_R, S_KOUT_H, S_KOUT_R, S_EXT = range(9, 18)
@@ -54,9 +54,17 @@ N_D = 30
 _WK_ROWS = 10
 
 
-def _q_in(i, ps, pload, kmi, y, off, tau_c, dpc, dlt):
-    """Meter-in flow of section i at supply pressure ps (the ``q_in`` closure of ``build_rhs``)."""
-    if tau_c == 0.0:
+def _q_in(i, ps, pload, kmi, y, off, tau_c, dpc, dlt, down, p_ls):
+    """Meter-in flow of section i at supply pressure ps (the ``q_in`` closures of ``build_rhs``; down:
+    downstream compensators, every edge at min(ps − p_ls, Δp_c, ps − p_load))."""
+    if down:
+        dp = ps - p_ls
+        if dp > dpc:
+            dp = dpc
+        dq = ps - pload[i]
+        if dq < dp:
+            dp = dq
+    elif tau_c == 0.0:
         dp = ps - pload[i]
         if dp > dpc:
             dp = dpc
@@ -109,6 +117,7 @@ def _hyd(y, off, xs, vs, usat, G, S, wk, forces, dy):
         p_set = G[G_PMAX_PUMP]
     tau_p = G[G_TAU_P]
     tau_c = G[G_TAU_C]
+    down = G[G_DOWN] != 0.0
     dpc = G[G_DPC]
     dlt = G[G_DLT]
     p_reg = p_set if tau_p == 0.0 else pp
@@ -116,7 +125,7 @@ def _hyd(y, off, xs, vs, usat, G, S, wk, forces, dy):
     for i in range(n):
         qreg[i] = 0.0
         if kmi[i] != 0.0:
-            qreg[i] = _q_in(i, p_reg, pload, kmi, y, off, tau_c, dpc, dlt)
+            qreg[i] = _q_in(i, p_reg, pload, kmi, y, off, tau_c, dpc, dlt, down, p_ls)
             total += qreg[i]
     ps = p_reg
     saturated = False
@@ -128,7 +137,7 @@ def _hyd(y, off, xs, vs, usat, G, S, wk, forces, dy):
             tot = 0.0
             for i in range(n):
                 if kmi[i] != 0.0:
-                    tot += _q_in(i, mid, pload, kmi, y, off, tau_c, dpc, dlt)
+                    tot += _q_in(i, mid, pload, kmi, y, off, tau_c, dpc, dlt, down, p_ls)
             if tot > qmax:
                 hi = mid
             else:
@@ -158,12 +167,12 @@ def _hyd(y, off, xs, vs, usat, G, S, wk, forces, dy):
             dy[j + 3] = S[i, S_W2] * (usat[i] - xv) - S[i, S_2ZW] * xvd
         e = opening[i]
         if e > 0.0:
-            qi = _q_in(i, ps, pload, kmi, y, off, tau_c, dpc, dlt) if saturated else qreg[i]
+            qi = _q_in(i, ps, pload, kmi, y, off, tau_c, dpc, dlt, down, p_ls) if saturated else qreg[i]
             dpo = p2 - pt
             q1 = qi
             q2 = S[i, S_KOUT_R] * e * _ssqrt(dpo, dlt)
         elif e < 0.0:
-            qi = _q_in(i, ps, pload, kmi, y, off, tau_c, dpc, dlt) if saturated else qreg[i]
+            qi = _q_in(i, ps, pload, kmi, y, off, tau_c, dpc, dlt, down, p_ls) if saturated else qreg[i]
             dpo = p1 - pt
             q1 = S[i, S_KOUT_H] * e * _ssqrt(dpo, dlt)
             q2 = -qi
@@ -172,7 +181,7 @@ def _hyd(y, off, xs, vs, usat, G, S, wk, forces, dy):
             q1 = 0.0
             q2 = 0.0
         q_pump += qi
-        if tau_c > 0.0:
+        if tau_c > 0.0 and not down:
             target = ps - pload[i] - dpc
             target = weight[i] * target if target > 0.0 else 0.0
             dy[j + 4] = (target - s) / tau_c
@@ -366,6 +375,7 @@ class ArmKernel:
         G[G_PCRACK], G[G_KREL] = pl.relief_pressure - pl.relief_override, pl.relief_gain
         G[G_STOPS], G[G_KES], G[G_CES] = float(es.enabled), es.stiffness, es.damping
         G[G_PMAX_PUMP], G[G_MARGIN] = pump.max_pressure, pump.margin
+        G[G_DOWN] = float(comp.kind == "downstream")
         S = np.zeros((circuit.n, N_S))
         for i, (s, c) in enumerate(zip(p.sections, circuit.cylinders)):
             sp = s.spool

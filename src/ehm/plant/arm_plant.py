@@ -91,6 +91,8 @@ class WorkingArmPlant:
         if tuple(hydraulics_params.names) != self.names:
             raise ValueError(f"hydraulic sections {hydraulics_params.names} must match the arm cylinders {self.names}")
         self.circuit = LoadSensingCircuit(hydraulics_params, arm_dynamics.cylinders)
+        #: "flow" [m³/s] with upstream compensators, "velocity" [m/s] with downstream ones
+        self.command_mode = self.circuit.command_mode
         self.n = len(self.names)
         if force_profile is None:
             profiles = [None] * self.n
@@ -201,7 +203,9 @@ class WorkingArmPlant:
         self._rng = np.random.default_rng(self._seed)
 
     def step(self, command, dt: float) -> None:
-        """Advance by ``dt`` [s] holding the commanded flows ``command`` (n,) [m³/s] (> 0 extends).
+        """Advance by ``dt`` [s] holding the commands ``command`` (n,) (> 0 extends): flows [m³/s] in
+        command mode "flow" (upstream compensators), actuator velocities [m/s] in mode "velocity"
+        (downstream compensators).
 
         Raises
         ------
@@ -212,7 +216,7 @@ class WorkingArmPlant:
         """
         c = validate_step_inputs(command, self.n, dt)
         self._cmd = tuple(float(v) for v in c)
-        self._u = self.circuit.spool_commands(self._cmd)
+        self._u = self.circuit.commands_to_spool(self._cmd)
         n = self.params.substeps
         dt_ns = ns_of(dt)
         self._usat[:] = self._saturate(self._u)

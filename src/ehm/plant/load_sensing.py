@@ -27,6 +27,18 @@ LUDV valves, which reduce all flows proportionally).
 
 Command mapping for mode "flow": the commanded flow Q_cmd [m³/s] (> 0 extends) gives the spool
 u = sign(Q)·(overlap + (1 − overlap)·|Q|/Q_nom_in) through the compensated meter-in edge.
+
+Downstream (post-) compensators (``compensator.kind: downstream``, seed §4.2's second form, LUDV / flow
+sharing): every section's compensator sits behind its meter-in edge and is set by the common LS signal, so
+every meter-in edge sees the same drop ``Δp_e = min(p_s − p_LS, Δp_c, p_s − p_load,i)`` (Δp_c: the edge's
+rated drop, the part of the pump margin left after line and compensator losses) and
+``Q_in,i = K_in·|e_i|·√Δp_e`` — set by the spool regardless of the section's own load pressure while the
+pump keeps p_s − p_LS ≥ Δp_c. When the pump saturates, Δp_e falls for all sections alike and every flow is
+scaled by the same factor √(Δp_e/Δp_c) (flow sharing: the velocity ratios are kept, no section stalls).
+The compensators are ideal (no lag: the throttle state s stays 0). The valve input of such a section is
+the actuator velocity (command mode "velocity"): ``v_cmd`` [m/s] (> 0 extends) gives
+u = sign(v)·(overlap + (1 − overlap)·|v|·A/Q_nom_in), A = A_head for v > 0 and A_rod otherwise (the
+valve electronics' calibration with the cylinder's areas).
 """
 
 from __future__ import annotations
@@ -72,16 +84,23 @@ class PumpParams:
 
 @dataclass(frozen=True)
 class CompensatorParams:
-    """Upstream (pre-) compensators: pressure_drop Δp_c held across the meter-in edge [Pa] (> 0),
-    lag τ_c [s] (≥ 0, 0 = ideal) and signal_band [-] in (0, 1): over the first ``signal_band`` of spool
-    opening the section's LS signal and its compensator engage gradually (weight w = min(1, |e|/band)),
-    which keeps the model continuous when a spool passes through centre."""
+    """Pressure compensators: pressure_drop Δp_c held across the meter-in edge [Pa] (> 0),
+    lag τ_c [s] (≥ 0, 0 = ideal; upstream only) and signal_band [-] in (0, 1): over the first
+    ``signal_band`` of spool opening the section's LS signal and its compensator engage gradually (weight
+    w = min(1, |e|/band)), which keeps the model continuous when a spool passes through centre.
+    kind: "upstream" (pre-compensators, command mode "flow", the seed's M4-12 block) or "downstream"
+    (post-compensators / flow sharing, command mode "velocity"; see the module docstring). Δp_c must be
+    below the pump margin for the flow to be load-independent (a downstream circuit checks it).
+    """
 
     pressure_drop: float
     lag: float = 0.0
     signal_band: float = 0.01
+    kind: str = "upstream"
 
     def validate(self) -> None:
+        if self.kind not in ("upstream", "downstream"):
+            raise ValueError(f"compensator kind must be 'upstream' or 'downstream', got {self.kind!r}")
         if not self.pressure_drop > 0:
             raise ValueError(f"pressure_drop must be > 0 Pa, got {self.pressure_drop}")
         if not 0 < self.signal_band < 1:
@@ -172,6 +191,9 @@ class LoadSensingParams:
             raise ValueError(f"substeps must be an integer >= 1, got {self.substeps}")
         if self.pressure_limits.enabled and self.pressure_limits.relief_pressure <= self.pump.max_pressure:
             raise ValueError("port relief_pressure must exceed the pump max_pressure")
+        if self.compensator.kind == "downstream" and not self.compensator.pressure_drop < self.pump.margin:
+            raise ValueError("downstream compensators need compensator.pressure_drop < pump.margin "
+                             f"(got {self.compensator.pressure_drop} Pa >= {self.pump.margin} Pa)")
 
     def __post_init__(self):
         self.validate()
@@ -208,6 +230,8 @@ class LoadSensingCircuit:
         self.cylinders = cylinders
         self.n = len(cylinders)
         self.n_states = STATES_PER_SECTION * self.n + 1
+        #: "flow" (upstream compensators: Q [m³/s]) or "velocity" (downstream: v [m/s])
+        self.command_mode = "velocity" if params.compensator.kind == "downstream" else "flow"
         dpc = params.compensator.pressure_drop
         self._kin = tuple((s.nominal_flow_head / math.sqrt(dpc), s.nominal_flow_rod / math.sqrt(dpc))
                           for s in params.sections)
@@ -228,6 +252,19 @@ class LoadSensingCircuit:
             mag = min(mag, s.spool.saturation)
             out.append(math.copysign(mag, q))
         return tuple(out)
+
+    def spool_commands_velocity(self, velocities: Sequence[float]) -> tuple[float, ...]:
+        """Spool commands u [-] for commanded actuator velocities v [m/s] (> 0 extends) of a downstream
+        circuit: the flow Q = v·A (A = head area for v > 0, rod area otherwise) through
+        :meth:`spool_commands`."""
+        flows = [v * (c.head_area if v > 0.0 else c.rod_area) for v, c in zip(velocities, self.cylinders)]
+        return self.spool_commands(flows)
+
+    def commands_to_spool(self, command: Sequence[float]) -> tuple[float, ...]:
+        """Spool commands u [-] for commands in this circuit's ``command_mode``."""
+        if self.command_mode == "velocity":
+            return self.spool_commands_velocity(command)
+        return self.spool_commands(command)
 
     # -------------------------------------------------------------- initial state
     def static_pressures(self, i: int, force: float) -> tuple[float, float]:
@@ -286,6 +323,7 @@ class LoadSensingCircuit:
         pump = p.pump
         dpc = p.compensator.pressure_drop
         tau_c = p.compensator.lag
+        down = p.compensator.kind == "downstream"
         band = p.compensator.signal_band
         tau_p = pump.lag
         qmax = pump.max_flow
@@ -350,7 +388,16 @@ class LoadSensingCircuit:
                 p_set = pmax_pump
             p_reg = p_set if tau_p == 0.0 else pp
             # compensator throttles s_i (lagged or ideal) and meter-in flows at a supply pressure ps
-            if tau_c == 0.0:
+            if down:
+                def q_in(i, ps):
+                    dp = ps - p_ls
+                    if dp > dpc:
+                        dp = dpc
+                    dq = ps - pload[i]
+                    if dq < dp:
+                        dp = dq
+                    return kmi[i] * ssqrt(dp, dlt) if dp > 0.0 else 0.0
+            elif tau_c == 0.0:
                 def q_in(i, ps):
                     dp = ps - pload[i]
                     if dp > dpc:
@@ -416,7 +463,7 @@ class LoadSensingCircuit:
                     qi = q1 = q2 = 0.0
                 q_pump += qi
                 # compensator throttle target (p_s - p_load - Δp_c)+
-                if tau_c > 0.0:
+                if tau_c > 0.0 and not down:
                     target = ps - pload[i] - dpc
                     target = weight[i] * target if target > 0.0 else 0.0
                     dh[j + 4] = (target - s) / tau_c

@@ -20,6 +20,7 @@ from typing import Callable, Optional
 
 import numpy as np
 
+from ehm.config import ConfigError
 from ehm.rundata import RunData
 from ehm.sim import build
 from ehm.sim.layers import CommandLayer, ControlLayer, PlanningLayer, tick_time
@@ -47,6 +48,11 @@ class ClosedLoop:
                                           1.0 / sc.rates.command, build.strokes(self.plant))
         with build.section("controller"):
             self.control = ControlLayer(build.build_controller(sc), sc.names)
+            plant_mode = getattr(self.plant, "command_mode", None)
+            if plant_mode is not None and self.control.mode != plant_mode:
+                # the graph's actuation node rejects such commands too (ehm.nodes.wiring.valve_from_msg)
+                raise ConfigError("controller.kind", f"{sc.controller.kind} commands '{self.control.mode}' but the "
+                                  f"plant takes '{plant_mode}'")
         self.schedule = layer_specs(sc)
         self.period_ns = self.schedule.period_ns
         self.dt = self.period_ns / 1e9
