@@ -32,7 +32,7 @@ class RunData:
     ref_x: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))      # controller reference [m]
     ref_v: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     command: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))     # valve command (command_mode)
-    command_mode: str = ""                                                  # "spool" [-] | "flow" [m³/s]
+    command_mode: str = ""                                   # "spool" [-] | "flow" [m³/s] | "velocity" [m/s]
     saturated: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
     parameter_names: tuple[str, ...] = ()
     parameter_estimates: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))

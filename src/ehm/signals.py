@@ -82,7 +82,7 @@ class ControlOutput:
     """What a motion controller returns per tick.
 
     command: valve command per cylinder (normalised spool in [-1, 1] for mode "spool", flow in m³/s
-    for mode "flow"); saturated: command hit its limit; parameter_estimates: shape
+    for mode "flow", actuator velocity in m/s for mode "velocity" (downstream compensators)); saturated: command hit its limit; parameter_estimates: shape
     (n_cylinders, len(parameter_names)); load_force_estimate [N] per cylinder (NaN if not estimated).
     """
 

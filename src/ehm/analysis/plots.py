@@ -288,7 +288,10 @@ def fig_actuation(rd: RunData, stem: Path, command_limit: Optional[np.ndarray] =
     """Valve commands (limit dashed, saturated ticks in red), head/rod pressures, the LS circuit's pump
     flow and pressures, the tipping moment — each where the run recorded it."""
     flow = rd.command_mode == "flow"
-    scale, unit = (LPM, "L/min") if flow else (1.0, "-")
+    velocity = rd.command_mode == "velocity"   # downstream-compensated sections: actuator velocity [m/s]
+    scale, unit = (LPM, "L/min") if flow else ((1.0e3, "mm/s") if velocity else (1.0, "-"))
+    if velocity:
+        command_limit = None   # the controllers' limits are flows (±flow_limit/A depends on the direction)
     ls_circuit = rd.load_sensing_pressure.size and np.any(rd.load_sensing_pressure != 0)
     tipping = rd.tipping_moment.size and np.any(rd.tipping_moment != 0)
     rows = [("command", 1.0)] + [("pressure", 1.0)] * bool(rd.p_head.size) + \
@@ -317,7 +320,8 @@ def fig_actuation(rd: RunData, stem: Path, command_limit: Optional[np.ndarray] =
                     ax[k].axhline(sgn * lim * scale, color=c, lw=0.8, ls="--",
                                   label=f"{who}limit ±{lim * scale:.3g}{'' if unit == '-' else ' ' + unit}"
                                   if sgn > 0 else None)
-    _finish(ax[k], ("valve command: flow" if flow else "valve command: spool" if rd.command_mode else "valve command")
+    _finish(ax[k], ("valve command: flow" if flow else "valve command: velocity" if velocity else
+                    "valve command: spool" if rd.command_mode else "valve command")
             + f" [{unit}]")
     k += 1
     if rd.p_head.size:
