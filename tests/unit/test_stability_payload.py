@@ -15,3 +15,7 @@ def test_worst_pose_of_the_150kg_map_holds():
     m = deep_merge(ARM, {"plant": {"machine": arm_machine_file(150.0, ARM["plant"]["machine"])}})
     r = run_hold(m, WORST_150KG)
     assert r.stable and r.amplitude_max < 1e-4, r
+    # the same pose without the damping terms (kp = 5, no kv, no pressure feedback) limit-cycles (measured 2.0 mm)
+    bad = run_hold(deep_merge(m, {"controller": {"overrides": {"kp": 5.0, "kv": 0.0, "pressure_damping": 0.0}}}),
+                   WORST_150KG)
+    assert not bad.stable and bad.amplitude_max > 1e-3, bad
