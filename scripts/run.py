@@ -47,7 +47,14 @@ def main(argv=None) -> int:
                     help="run all nodes in this process on one executor (faster; same results)")
     ap.add_argument("--live", type=int, metavar="PORT",
                     help="serve the graph live in Foxglove on ws://127.0.0.1:PORT (0: any free port; scripts/live.py)")
+    ap.add_argument("--netns", action="append", default=[], metavar="NODE=NAMESPACE",
+                    help="run NODE inside this network namespace (repeatable; another host's stand-in: "
+                         "the graph then talks UDP on the namespaces' subnet)")
     a = ap.parse_args(argv)
+    try:
+        a.hosts = parse_hosts(a.netns)
+    except ValueError as exc:
+        ap.error(str(exc))
     live = None
     if a.live is not None:
         from ehm.live.process import LiveProcess
@@ -66,6 +73,17 @@ def main(argv=None) -> int:
             live.stop()
 
 
+def parse_hosts(items) -> dict[str, str]:
+    """``["controller=hostA", ...]`` -> {node: network namespace}."""
+    hosts = {}
+    for item in items:
+        node, sep, ns = item.partition("=")
+        if not sep or not node or not ns:
+            raise ValueError(f"--netns takes NODE=NAMESPACE, got {item!r}")
+        hosts[node] = ns
+    return hosts
+
+
 def _run(a) -> int:
     overrides = {"duration": a.duration} if a.duration else None
     try:
@@ -73,7 +91,7 @@ def _run(a) -> int:
                                     executor=a.executor, timeout=a.timeout, show_progress=not a.quiet,
                                     overrides=overrides, domain_id=a.domain_id,
                                     single_process=a.single_process, pin=not a.no_pin,
-                                    description=not a.no_description,
+                                    description=not a.no_description, hosts=a.hosts,
                                     node_options={"all": {"best_effort": a.best_effort, "drop_fraction": a.drop,
                                                           "drop_seed": a.drop_seed}})
     except (ConfigError, ValueError, FileNotFoundError) as exc:

@@ -4,8 +4,10 @@
 Like ``teleop_twist_keyboard``: reads single keys from the terminal (raw mode, restored on exit) and
 publishes linear.x / linear.z [m/s] and angular.y [rad/s] (tool pitch) in frame ``base_link``, on every
 key press and repeated at ``repeat_rate`` Hz in between (so the command node's teleop timeout only
-stops the arm when this script stops). Keys: see ``ehm.command.keyboard`` (w/s ±x, r/f ±z, a/d ±pitch,
-t/+ and g/- speed, space/k stop, Ctrl-C quit).
+stops the arm when this script stops). With every twist it sends the operator heartbeat
+(``std_msgs/Header`` on /ehm/heartbeat, ``frame_id`` = this node's name): a scenario with
+``operator.heartbeat_timeout`` stops the machine when this script stops or hangs. Keys: see
+``ehm.command.keyboard`` (w/s ±x, r/f ±z, a/d ±pitch, t/+ and g/- speed, space/k stop, Ctrl-C quit).
 
 Usage::
 
@@ -77,10 +79,14 @@ def main(argv=None) -> int:
 
     import rclpy
     from geometry_msgs.msg import TwistStamped
+    from std_msgs.msg import Header
+
+    from ehm.nodes.topics import TOPICS
 
     rclpy.init(args=["teleop_keyboard", *ros_args])
     node = rclpy.create_node("teleop_keyboard")
     pub = node.create_publisher(TwistStamped, pub_params.topic, 10)
+    heartbeat = node.create_publisher(Header, TOPICS["heartbeat"], 10)
     keys = KeyboardTeleop(kb_params)
 
     def publish() -> None:
@@ -89,6 +95,7 @@ def main(argv=None) -> int:
         msg.header.frame_id = pub_params.frame_id
         msg.twist.linear.x, msg.twist.linear.z, msg.twist.angular.y = keys.twist
         pub.publish(msg)
+        heartbeat.publish(Header(stamp=msg.header.stamp, frame_id=node.get_name()))
 
     fd = sys.stdin.fileno()
     saved = termios.tcgetattr(fd)

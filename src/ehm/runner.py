@@ -121,6 +121,17 @@ def node_env(domain_id: int | None = None) -> dict:
     return env
 
 
+#: Environment of a graph spread over several hosts (network namespaces): the traffic goes over UDP on
+#: the hosts' subnet (no shared-memory shortcut between processes of one machine), discovery on the subnet.
+HOSTS_ENV = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", "ROS_AUTOMATIC_DISCOVERY_RANGE": "SUBNET"}
+
+
+def host_command(netns: str | None, argv: list[str]) -> list[str]:
+    """``argv`` run inside network namespace ``netns`` (``ip netns exec`` replaces itself by the command:
+    the PID, signals and the process group stay those of the node), or as it is for None."""
+    return argv if not netns else ["ip", "netns", "exec", netns, *argv]
+
+
 def python_executable() -> str:
     venv_py = REPO_ROOT / ".venv" / "bin" / "python"
     return str(venv_py) if venv_py.exists() else sys.executable
@@ -131,8 +142,13 @@ class GraphRun:
 
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
                  domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True,
-                 description: bool = True):
+                 description: bool = True, hosts: dict[str, str] | None = None):
         self.name = name
+        #: node -> network namespace it runs in (``ip netns exec``), see :func:`host_command`
+        self.hosts = dict(hosts or {})
+        unknown = sorted(set(self.hosts) - set(NODES + TOOL_NODES))
+        if unknown:
+            raise ValueError(f"hosts: unknown node(s) {unknown}; nodes: {list(NODES + TOOL_NODES)}")
         self.description = description
         self.mapping = mapping
         #: what the nodes receive: the run with its files inline (a node needs no config/ checkout)
@@ -194,6 +210,8 @@ class GraphRun:
         files = self._write_params()
         (self.out / "scenario.yaml").write_text(yaml.safe_dump(self.mapping, sort_keys=False))
         env = node_env(self.domain_id)
+        if self.hosts:
+            env.update(HOSTS_ENV)
         py = python_executable()
         pins = pinned_cpus(self.pin)
         module = {node: node for node in files}
@@ -208,7 +226,8 @@ class GraphRun:
             fh = open(log, "wb")  # noqa: SIM115 - closed in stop()
             nice, cpus = NICENESS.get(node, 0), pins.get(node)
             self.procs[node] = subprocess.Popen(
-                [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "--params-file", str(f)],
+                host_command(self.hosts.get(node),
+                             [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "--params-file", str(f)]),
                 stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True,
                 preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
             fh.close()
@@ -361,7 +380,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
                       show_progress: bool = True, overrides: dict | None = None,
                       domain_id: int | None = None, single_process: bool = False,
                       node_options: dict | None = None, pin: bool = True,
-                      description: bool = True) -> list[RunResult]:
+                      description: bool = True, hosts: dict[str, str] | None = None) -> list[RunResult]:
     """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>)."""
     from ehm.sim.scenario import deep_merge
 
@@ -375,11 +394,14 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
     unknown = [v for v in selected if v not in runs]
     if unknown:
         raise ValueError(f"unknown variant(s) {unknown}; the scenario has {list(runs)}")
+    if hosts and single_process:
+        raise ValueError("hosts (network namespaces) need one process per node: not with single_process")
     results = []
     single = len(runs) == 1
     for v in selected:
         g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
-                     domain_id=domain_id, extra_node_options=node_options, pin=pin, description=description)
+                     domain_id=domain_id, extra_node_options=node_options, pin=pin, description=description,
+                     hosts=hosts)
         if single_process:
             results.append(g.run_single_process(timeout=timeout))
         else:

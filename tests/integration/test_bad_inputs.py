@@ -50,6 +50,7 @@ PLANNER_EVERY = 10             # control ticks per planner tick (100 Hz)
 COMMAND_EVERY = 50             # control ticks per command tick (20 Hz)
 WAIT = 10.0                    # [s wall] generous bound for a message that must arrive
 LOCKSTEP_TIMEOUT = 0.05        # [s wall] node.lockstep_timeout used to keep the fallback rows fast
+DRIVER_NAME = "bad_input_driver"   # node name of the rig's driver
 ERROR = int.from_bytes(Log.ERROR, "little") if isinstance(Log.ERROR, bytes) else int(Log.ERROR)
 WARN = int.from_bytes(Log.WARN, "little") if isinstance(Log.WARN, bytes) else int(Log.WARN)
 
@@ -74,7 +75,7 @@ class Driver:
     """Test node: publishes inputs, collects outputs and the nodes' /rosout log records."""
 
     def __init__(self, ctx):
-        self.node = rclpy.create_node("bad_input_driver", context=ctx)
+        self.node = rclpy.create_node(DRIVER_NAME, context=ctx)
         self.got: dict[str, list] = {}
         self.logs: list[Log] = []
         rosout_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
@@ -105,9 +106,8 @@ def _level(rec) -> int:
 def rig(node_cls, mapping: dict, node_options: dict | None = None):
     """(node under test, driver, executor) in a fresh Context; everything destroyed on exit."""
     with ros_context() as ctx:
-        cfg = {"scenario": mapping}
-        if node_options:
-            cfg["node"] = node_options
+        # the driver plays the rest of the graph: authorised on the node's inputs
+        cfg = {"scenario": mapping, "node": {"authorised_publishers": [DRIVER_NAME], **(node_options or {})}}
         node = node_cls(context=ctx, parameter_overrides=parameter_overrides(cfg))
         drv = Driver(ctx)
         ex = SingleThreadedExecutor(context=ctx)

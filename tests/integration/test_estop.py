@@ -10,6 +10,7 @@ import pytest
 import rclpy
 
 from ehm.nodes.common import TOPICS, make_executor, qos, time_to_ns
+from ehm.nodes.qos import latched_qos
 from ehm.nodes.inprocess import build_graph
 from ehm.sim.scenario import deep_merge, load_scenario_mapping
 
@@ -29,7 +30,7 @@ def test_estop_stops_freezes_and_resumes_without_jump():
     try:
         nodes = build_graph(mapping, None, context=ctx)
         drv = rclpy.create_node("estop_driver", context=ctx)
-        pub = drv.create_publisher(Bool, TOPICS["estop"], qos(10))
+        pub = drv.create_publisher(Bool, TOPICS["estop"], latched_qos())
         rec = {"u": [], "plan": [], "x": []}
         sent = {}
 

@@ -17,6 +17,7 @@ import rclpy
 
 from ehm.command.trajectory_goal import ErrorCode, TrajectoryGoal, TrajectoryPoint
 from ehm.nodes.common import TOPICS, make_executor, qos, time_to_ns
+from ehm.nodes.qos import latched_qos
 from ehm.sim.scenario import deep_merge, load_scenario_mapping
 
 # the arm's lockstep graph in one process runs at 0.05–0.3× real time on this shared machine: a test here
@@ -57,7 +58,7 @@ class GoalGraph:
         self.client_node = rclpy.create_node("goal_client", context=self.ctx)
         cn = self.client_node
         self.client = ActionClient(cn, FollowJointTrajectory, "/command/follow_joint_trajectory")
-        self.estop = cn.create_publisher(Bool, TOPICS["estop"], qos(10))
+        self.estop = cn.create_publisher(Bool, TOPICS["estop"], latched_qos())
         self.traj = cn.create_publisher(JointTrajectory, "/ehm/joint_trajectory", qos(10))
         self.rec = {"x": {}, "plan": [], "js": {}, "tf": {}, "markers": [], "urdf": [], "static": []}
         cn.create_subscription(JointState, TOPICS["cylinder_states"], lambda m: self.rec["x"].__setitem__(

@@ -113,7 +113,7 @@ def _controller_rig(ctx, mapping, options=None):
     from ehm.nodes.controller import ControllerNode
 
     node = ControllerNode(context=ctx, parameter_overrides=parameter_overrides(
-        {"scenario": mapping, "node": dict(options or {})}))
+        {"scenario": mapping, "node": {"authorised_publishers": ["driver"], **dict(options or {})}}))
     d = Driver(ctx)
     pubs = (d.pub(TOPICS["cylinder_states"], JointState), d.pub(TOPICS["hydraulics"], HydraulicState),
             d.pub(TOPICS["planned"], CylinderTrajectory))
@@ -232,7 +232,7 @@ def test_actuation_node_rejects_bad_commands_and_goes_neutral_without_commands()
     with ros_context() as ctx:
         node = ActuationNode(context=ctx, parameter_overrides=parameter_overrides(
             {"scenario": mapping, "node": {"wait_for": ["/ehm/cylinder_states:1"], "settle_time": 0.05,
-                                           "lockstep_timeout": 0.2}}))
+                                           "lockstep_timeout": 0.2, "authorised_publishers": ["driver"]}}))
         d = Driver(ctx)
         pc = d.pub(TOPICS["valve_commands"], ValveCommand)
         d.sub(TOPICS["cylinder_states"], JointState)

@@ -17,7 +17,7 @@ from rclpy.node import Node
 
 from ehm.nodes.graph import node_setup
 from ehm.nodes.params import node_config, node_kwargs
-from ehm.nodes.qos import control_publisher, control_subscription, decimated_subscription, qos
+from ehm.nodes.qos import control_publisher, control_subscription, decimated_subscription, latched_qos, qos
 from ehm.nodes.topics import TOPICS
 from ehm.nodes.wiring import MESSAGES, QOS_CLASS
 from ehm.sim.ticking import LayerTicker
@@ -44,8 +44,9 @@ class LayerNode(Node):
         self.executor_kind = self.options.executor
         self.names = tuple(self.scenario.names)
         self.errors = 0
-        self.estop = False
-        self.subscribe("estop", self._on_estop)
+        from ehm.nodes.safety import NodeSafety
+
+        self.safety = NodeSafety(self)   # latched e-stop, heartbeat, authority, /diagnostics
         self.ticker = LayerTicker(self.spec, self.setup.n_ticks, self.options.lockstep_timeout, self.act,
                                   self.on_dead) if self.lockstep else None
         #: realtime: the latest accepted value of every input
@@ -69,6 +70,8 @@ class LayerNode(Node):
         return self.create_subscription(MESSAGES[port], TOPICS[port], callback, self._qos(cls))
 
     def _qos(self, cls):
+        if cls == "latched":
+            return latched_qos()
         if cls == "fast":
             return qos(best_effort=self.options.best_effort)
         return qos(10) if cls == "operator" else qos()
@@ -163,10 +166,18 @@ class LayerNode(Node):
                                 f"presumed dead, not waiting for it again until it is back "
                                 f"({self.spec.input(name).fallback})", throttle_duration_sec=1.0)
 
-    def _on_estop(self, msg) -> None:
-        if bool(msg.data) != self.estop:
-            self.estop = bool(msg.data)
-            self.get_logger().warn(f"e-stop engaged: {self.spec.estop}" if self.estop else "e-stop released")
+    @property
+    def estop(self) -> bool:
+        """Whether the layer is stopped (its e-stop behaviour): the operator's e-stop, a lost heartbeat or a
+        publisher without authority on an input (:class:`ehm.nodes.safety.NodeSafety`)."""
+        return self.safety.stops.stopped
+
+    def on_stop_change(self) -> None:
+        """Called when the stop reasons change (a node that must act at once overrides it)."""
+
+    def diagnostic_values(self) -> dict:
+        """Node-specific key/values of its /diagnostics status."""
+        return {}
 
     def stamp(self, k: int) -> int:
         """Stamp [ns] of what this node publishes for tick k: t_k in lockstep, the clock in real time."""

@@ -49,6 +49,7 @@ from ehm.hardware.safety import BridgeState
 from ehm.nodes.common import (TOPICS, control_publisher, control_subscription, hydraulics_msg, node_config,
                               node_kwargs, qos, run_node, state_msg)
 from ehm.nodes.graph import node_setup
+from ehm.nodes.qos import latched_qos
 from ehm.runner import PROGRESS_PREFIX
 from ehm.signals import CylinderMeasurement
 
@@ -137,7 +138,7 @@ class CanBridgeNode(Node):
         # taken once per period by poll() (not woken per message): the inputs of the period, in order
         self._inputs = [(control_subscription(self, ValveCommand, TOPICS["valve_commands"], self._on_command, opts),
                          self._on_command),
-                        (self.create_subscription(Bool, TOPICS["estop"], self._on_estop, qos(10)), self._on_estop)]
+                        (self.create_subscription(Bool, TOPICS["estop"], self._on_estop, latched_qos()), self._on_estop)]
         try:
             from std_srvs.srv import Trigger
 

@@ -28,6 +28,9 @@ class NodeOptions:
     /ehm/cylinder_states, /ehm/hydraulics) instead of reliable; all nodes of a graph must agree.
     drop_fraction / drop_seed: fault injection — each message this node publishes on a control topic is
     dropped with this probability (seeded); real-time mode only (the lockstep needs every message).
+    authorised_publishers: node names (or /ns/name) that may publish on the controller's and the actuation
+    node's inputs besides the node wired to (a test driver or a hardware-in-the-loop tool;
+    :mod:`ehm.nodes.safety`).
     """
 
     executor: str = "single"
@@ -39,6 +42,7 @@ class NodeOptions:
     best_effort: bool = False
     drop_fraction: float = 0.0
     drop_seed: int = 0
+    authorised_publishers: tuple[str, ...] = ()
 
     def validate(self):
         if not 0.0 <= self.drop_fraction < 1.0:

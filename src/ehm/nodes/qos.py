@@ -3,7 +3,7 @@ effort as the graph chooses, with message-loss injection where configured)."""
 
 from __future__ import annotations
 
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from ehm.nodes.cdr import stamp_ns
 from ehm.nodes.faults import LossyPublisher
@@ -19,6 +19,14 @@ def qos(depth: int = QOS_DEPTH, best_effort: bool = False) -> QoSProfile:
     loses nothing, while a writer never blocks: the control loop is never slowed by a slow reader."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
                       reliability=ReliabilityPolicy.BEST_EFFORT if best_effort else ReliabilityPolicy.RELIABLE)
+
+
+def latched_qos() -> QoSProfile:
+    """QoS of the e-stop (/ehm/estop): reliable, transient local, the last value only — a node that joins
+    late (started or restarted while the e-stop is engaged) receives the state in force at once. Its
+    publishers must offer transient local too (a volatile publisher does not match these subscriptions)."""
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
 
 def control_publisher(node, msgtype, topic: str, options):

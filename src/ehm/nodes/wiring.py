@@ -11,7 +11,8 @@ from ehm_msgs.msg import ControllerState, CylinderStateBatch, CylinderTrajectory
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool
+from diagnostic_msgs.msg import DiagnosticArray
+from std_msgs.msg import Bool, Header
 
 from ehm.command.setpoints import Setpoint
 from ehm.nodes.convert import finite_array, reorder
@@ -23,13 +24,15 @@ MESSAGES = {
     "valve_commands": ValveCommand, "cylinder_states": JointState, "planner_rate_states": JointState,
     "state_batches": CylinderStateBatch, "hydraulics": HydraulicState, "controller_state": ControllerState,
     "ee_desired": PoseStamped, "ee_measured": PoseStamped, "estop": Bool, "clock": Clock,
+    "heartbeat": Header, "diagnostics": DiagnosticArray,
 }
 
 #: QoS class of a port: "control" (the graph's reliable/best-effort choice and, on publishers, message-loss
 #: injection), "fast" (the graph's QoS choice, no loss: the lockstep helper topics), "operator" (depth 10),
-#: else the default deep reliable history
+#: "latched" (reliable, transient local, depth 1: the e-stop), else the default deep reliable history
 QOS_CLASS = {**{k: "control" for k, t in TOPICS.items() if t in CONTROL_TOPICS},
-             "planner_rate_states": "fast", "state_batches": "fast", "estop": "operator", "cmd_vel": "operator"}
+             "planner_rate_states": "fast", "state_batches": "fast", "estop": "latched", "cmd_vel": "operator",
+             "heartbeat": "operator", "diagnostics": "operator"}
 
 
 def setpoint_from_msg(names, msg) -> Setpoint:

@@ -206,6 +206,24 @@ class ActuationConfig:
 
 
 @dataclass(frozen=True)
+class OperatorConfig:
+    """The operator's safety inputs (:mod:`ehm.sim.stops`). heartbeat_timeout [s]: in real time, the graph
+    stops (every layer's e-stop behaviour) when the operator source has sent no heartbeat on
+    /ehm/heartbeat for longer than this, or none yet; 0 = no heartbeat required. Lockstep runs ignore it
+    (sim time does not pass while the graph waits). heartbeat_source: the node name of that source
+    (``teleop_keyboard``, ``estop``); heartbeats from other nodes are not counted."""
+
+    heartbeat_timeout: float = 0.0
+    heartbeat_source: str = "teleop_keyboard"
+
+    def validate(self):
+        if not (math.isfinite(self.heartbeat_timeout) and self.heartbeat_timeout >= 0):
+            raise ValueError(f"heartbeat_timeout must be >= 0 s (0: none), got {self.heartbeat_timeout}")
+        if self.heartbeat_timeout > 0 and not self.heartbeat_source:
+            raise ValueError("heartbeat_source must name the node that sends the heartbeat")
+
+
+@dataclass(frozen=True)
 class Scenario:
     name: str
     duration: float
@@ -218,6 +236,7 @@ class Scenario:
     rates: Rates = Rates()
     variants: dict[str, Any] = field(default_factory=dict)
     actuation: ActuationConfig = ActuationConfig()
+    operator: OperatorConfig = OperatorConfig()
 
     def validate(self):
         if not (math.isfinite(self.duration) and self.duration > 0):

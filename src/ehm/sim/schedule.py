@@ -55,6 +55,10 @@ PORTS: dict[str, Port] = {p.key: p for p in (
     Port("ee_measured", "/ehm/end_effector/measured"),
     Port("estop", "/ehm/estop"),
     Port("clock", "/clock"),
+    # the operator source's heartbeat (real time, operator.heartbeat_timeout > 0) and every node's status
+    # (ehm.nodes.safety); not recorded
+    Port("heartbeat", "/ehm/heartbeat", recorded=False),
+    Port("diagnostics", "/diagnostics", recorded=False),
 )}
 
 #: Topic name by port key (what ``ehm.nodes.common.TOPICS`` always was).
@@ -158,6 +162,13 @@ class Schedule:
     def acting(self, k: int) -> list[str]:
         """The layers acting on tick ``k``, in :data:`ORDER`."""
         return [n for n in ORDER if self.layers[n].is_tick(k)]
+
+    def producer(self, port: str) -> str | None:
+        """The layer that publishes ``port`` (None: none of the four, e.g. an operator topic)."""
+        for n in ORDER:
+            if port in self.layers[n].outputs:
+                return n
+        return None
 
     def readers(self, port: str, lockstep: bool | None = None) -> list[str]:
         """Layers whose nodes subscribe to ``port``."""

@@ -1,0 +1,146 @@
+"""What every layer node does for safety besides its layer: the latched e-stop, the operator heartbeat,
+command authority on its inputs, and its status on /diagnostics (the reasons: :mod:`ehm.sim.stops`).
+
+- **E-stop** (/ehm/estop, ``std_msgs/Bool``, transient local depth 1): engaged → the ``estop`` reason.
+- **Heartbeat** (real time, ``operator.heartbeat_timeout`` > 0): ``std_msgs/Header`` on /ehm/heartbeat
+  with ``frame_id`` = ``operator.heartbeat_source``; checked every :data:`HEARTBEAT_CHECK` s of wall time;
+  none for longer than the timeout (or none yet) → the ``heartbeat`` reason.
+- **Authority** (controller and actuation layers): every :data:`AUTHORITY_CHECK` s of wall time the
+  number of publishers on each input topic is read from the graph cache (cheap); when it changes, their
+  node names are compared with the node wired to publish it (the producing layer of the schedule, the
+  CAN bridge in the actuation node's place, plus ``node.authorised_publishers``). Another publisher →
+  the ``authority`` reason, an error log naming it and an ERROR on /diagnostics, until it is gone.
+- **Diagnostics**: one ``DiagnosticStatus`` per node on /diagnostics at 1 Hz and on every change of the
+  stop reasons: level OK (running), WARN (operator e-stop), ERROR (heartbeat lost, a publisher without
+  authority); key/values: the reasons, rejected inputs, and what the node adds (``diagnostic_values()``).
+"""
+
+from __future__ import annotations
+
+import time
+
+from ehm.nodes.topics import TOPICS
+from ehm.sim.stops import HeartbeatWatch, StopReasons, authority_detail, rogue_publishers
+
+#: Wall period [s] of the heartbeat check.
+HEARTBEAT_CHECK = 0.02
+#: Wall period [s] of the publisher-count check of the authority watch.
+AUTHORITY_CHECK = 0.05
+#: Wall period [s] of the periodic /diagnostics status.
+DIAGNOSTICS_PERIOD = 1.0
+#: Layers whose inputs are guarded by the authority watch (the 1 kHz chain to the valves).
+GUARDED_LAYERS = ("controller", "actuation")
+
+
+def producer_node_name(schedule, scenario, port: str) -> str | None:
+    """ROS node name wired to publish ``port``: its producing layer's node (the CAN bridge for the
+    actuation layer over CAN)."""
+    layer = schedule.producer(port)
+    if layer == "actuation" and scenario.actuation.kind == "can":
+        from ehm.hardware.launch import BRIDGE_NODE_NAME
+
+        return BRIDGE_NODE_NAME
+    return layer
+
+
+class NodeSafety:
+    """The safety inputs and /diagnostics of one :class:`ehm.nodes.adapter.LayerNode`."""
+
+    def __init__(self, node):
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.node = node
+        self.stops = StopReasons()
+        self._diag_pub = node.create_publisher(DiagnosticArray, TOPICS["diagnostics"], node._qos("operator"))
+        node.subscribe("estop", self._on_estop)
+        op = node.scenario.operator
+        self.heartbeat = None
+        if op.heartbeat_timeout > 0:
+            if node.lockstep:
+                node.get_logger().warn("operator.heartbeat_timeout is a real-time safety input: ignored in "
+                                       "lockstep (sim time does not pass while the graph waits)")
+            else:
+                self.heartbeat = HeartbeatWatch(op.heartbeat_timeout, time.monotonic())
+                node.subscribe("heartbeat", self._on_heartbeat)
+                node.create_timer(HEARTBEAT_CHECK, self._check_heartbeat)
+                self._check_heartbeat()
+        self.guarded: dict[str, tuple[str, ...]] = {}
+        if node.layer_name in GUARDED_LAYERS:
+            extra = tuple(node.options.authorised_publishers)
+            for spec in node.spec.inputs:
+                port = spec.topic_key(node.lockstep)
+                wired = producer_node_name(node.schedule, node.scenario, port)
+                if wired is not None:
+                    self.guarded[TOPICS[port]] = (wired, *extra)
+            self._counts: dict[str, int] = {}
+            self._rogues: dict[str, list[str]] = {}
+            node.create_timer(AUTHORITY_CHECK, self.check_authority)
+        node.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)
+
+    # -- reasons ---------------------------------------------------------------------------------------
+    def set(self, reason: str, engaged: bool, detail: str = "") -> None:
+        if not self.stops.set(reason, engaged, detail):
+            return
+        log = self.node.get_logger()
+        if engaged:
+            text = f"stopped ({reason}: {detail}): {self.node.spec.estop}"
+            (log.warn if reason == "estop" else log.error)(text)
+        else:
+            log.warn(f"{reason} cleared" + ("" if self.stops.stopped else ": running again")
+                     + ("" if not self.stops.stopped else f" (still stopped: {self.stops.describe()})"))
+        self.node.on_stop_change()
+        self.publish_diagnostics()
+
+    def _on_estop(self, msg) -> None:
+        self.set("estop", bool(msg.data), "operator e-stop")
+
+    def _on_heartbeat(self, msg) -> None:
+        if msg.frame_id == self.node.scenario.operator.heartbeat_source:
+            self.heartbeat.beat(time.monotonic())
+
+    def _check_heartbeat(self) -> None:
+        now = time.monotonic()
+        self.set("heartbeat", self.heartbeat.expired(now), self.heartbeat.detail(now))
+
+    def check_authority(self) -> None:
+        """Re-read the publishers of an input topic whose publisher count changed."""
+        node, changed = self.node, False
+        for topic, allowed in self.guarded.items():
+            n = node.count_publishers(topic)
+            if self._counts.get(topic) == n:
+                continue
+            self._counts[topic] = n
+            infos = node.get_publishers_info_by_topic(topic)
+            rogues = rogue_publishers(((i.node_name, i.node_namespace) for i in infos), allowed)
+            if rogues != self._rogues.get(topic, []):
+                self._rogues[topic] = rogues
+                changed = True
+        if changed:
+            detail = authority_detail(self._rogues)
+            self.set("authority", bool(detail), detail + " (its messages ignored)" if detail else "")
+
+    @property
+    def rogues(self) -> dict[str, list[str]]:
+        return {t: r for t, r in getattr(self, "_rogues", {}).items() if r}
+
+    # -- diagnostics -----------------------------------------------------------------------------------
+    def publish_diagnostics(self) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        node = self.node
+        held = self.stops.held()
+        if "heartbeat" in held or "authority" in held:
+            level, message = DiagnosticStatus.ERROR, self.stops.describe()
+        elif held:
+            level, message = DiagnosticStatus.WARN, self.stops.describe()
+        else:
+            level, message = DiagnosticStatus.OK, "running"
+        values = {"stopped": str(self.stops.stopped).lower(), "stop_reasons": ",".join(held) or "none",
+                  "rejected_inputs": str(node.errors), "mode": "lockstep" if node.lockstep else "realtime",
+                  **{k: str(v) for k, v in node.diagnostic_values().items()}}
+        status = DiagnosticStatus(level=level, name=f"ehm/{node.layer_name}: {node.get_fully_qualified_name()}",
+                                  message=message, hardware_id=node.scenario.name,
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = node.get_clock().now().to_msg()
+        self._diag_pub.publish(arr)

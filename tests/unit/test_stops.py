@@ -1,0 +1,79 @@
+"""Stop reasons, heartbeat watch and authority check (ehm.sim.stops): pure logic, no ROS."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from ehm.config import ConfigError
+from ehm.sim.scenario import scenario_from_mapping
+from ehm.sim.stops import HeartbeatWatch, StopReasons, authority_detail, rogue_publishers
+
+
+def test_reasons_are_engaged_and_released_independently():
+    s = StopReasons()
+    assert not s.stopped and s.describe() == "running"
+    assert s.set("estop", True, "operator e-stop")
+    assert not s.set("estop", True, "operator e-stop (again)"), "a held reason: no change"
+    assert s.held()["estop"] == "operator e-stop (again)", "its detail is updated"
+    assert s.set("heartbeat", True, "no heartbeat for 0.6 s")
+    assert s.set("estop", False)
+    assert s.stopped, "the released e-stop must not hide the missing heartbeat"
+    assert list(s.held()) == ["heartbeat"]
+    assert s.set("heartbeat", False) and not s.stopped
+    assert not s.set("heartbeat", False), "releasing a reason not held changes nothing"
+    with pytest.raises(ValueError, match="unknown stop reason"):
+        s.set("tired", True)
+
+
+def test_reasons_are_reported_in_a_fixed_order():
+    s = StopReasons()
+    s.set("authority", True, "x")
+    s.set("estop", True)
+    assert list(s.held()) == ["estop", "authority"]
+    assert s.describe() == "estop; authority: x"
+
+
+def test_heartbeat_expires_after_the_timeout_and_before_the_first_beat():
+    w = HeartbeatWatch(0.5, start=10.0)
+    assert not w.expired(10.4)
+    assert w.expired(10.51), "a source that never beats stops the machine once the timeout has passed"
+    w.beat(10.6)
+    assert not w.expired(11.0) and w.expired(11.11)
+    w.beat(10.0)                       # an older beat (reordered) never moves the last beat back
+    assert w.last == 10.6
+    assert "0.51 s" in HeartbeatWatch(0.5, 0.0).detail(0.51)
+
+
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, math.inf])
+def test_heartbeat_timeout_must_be_positive_and_finite(bad):
+    with pytest.raises(ValueError, match="heartbeat timeout"):
+        HeartbeatWatch(bad, 0.0)
+
+
+def test_rogue_publishers_by_name_or_fully_qualified_name():
+    pubs = [("controller", "/"), ("rogue", "/"), ("controller", "/m2"), ("x", "/m1")]
+    assert rogue_publishers(pubs, ["controller", "/m1/x"]) == ["/rogue"]
+    assert rogue_publishers(pubs, ["/controller"]) == ["/m1/x", "/m2/controller", "/rogue"]
+    assert rogue_publishers([], ["controller"]) == []
+    assert authority_detail({"/a": [], "/b": ["/r"]}) == "/b has publisher(s) without authority ['/r']"
+
+
+def _mapping(**operator):
+    from ehm.sim.scenario import load_scenario_mapping, resolve_path
+
+    m = load_scenario_mapping(resolve_path("config/scenarios/case1_constrained.yaml"))
+    m = {k: v for k, v in m.items() if k != "variants"}
+    m["operator"] = operator
+    return m
+
+
+def test_operator_config_is_validated():
+    sc = scenario_from_mapping(_mapping(heartbeat_timeout=0.3))
+    assert sc.operator.heartbeat_timeout == 0.3 and sc.operator.heartbeat_source == "teleop_keyboard"
+    assert scenario_from_mapping(_mapping()).operator.heartbeat_timeout == 0.0
+    with pytest.raises(ConfigError, match="heartbeat_timeout"):
+        scenario_from_mapping(_mapping(heartbeat_timeout=-0.1))
+    with pytest.raises(ConfigError, match="heartbeat_source"):
+        scenario_from_mapping(_mapping(heartbeat_timeout=0.3, heartbeat_source=""))
