@@ -36,6 +36,10 @@ class LayerNode(Node):
     def __init__(self, **kwargs):
         super().__init__(self.layer_name, **node_kwargs(**kwargs))
         self.setup = node_setup(node_config(self))
+        from ehm.nodes.declared import declare_fixed, watchdog_parameters
+
+        declare_fixed(self)     # the run's scenario.* / node.* parameters: read-only, described
+        self._refuse_unknown_parameters()
         self.scenario = self.setup.scenario
         self.schedule = self.setup.schedule
         self.spec = self.schedule[self.layer_name]
@@ -47,6 +51,7 @@ class LayerNode(Node):
         from ehm.nodes.safety import NodeSafety
 
         self.safety = NodeSafety(self)   # latched e-stop, heartbeat, authority, /diagnostics
+        self.live_parameters(*watchdog_parameters(self))
         self.ticker = LayerTicker(self.spec, self.setup.n_ticks, self.options.lockstep_timeout, self.act,
                                   self.on_dead) if self.lockstep else None
         #: realtime: the latest accepted value of every input
@@ -126,15 +131,21 @@ class LayerNode(Node):
         return True
 
     def live_parameters(self, defaults: dict, apply: Callable[[dict], str]) -> None:
-        """Declare the node parameters ``defaults`` (name → default) as live inputs: their values at start
-        and every later change go to ``apply(changes)`` (name → value), which returns a log line or raises
-        ValueError; a refused change keeps the values in force and is answered with the error (logged,
-        counted in ``errors``)."""
+        """Declare the node parameters ``defaults`` (name → default, or an :class:`ehm.nodes.declared.Live`
+        with description, unit and range) as live inputs: their values at start and every later change go
+        to ``apply(changes)`` (name → value), which returns a log line or raises ValueError; a refused
+        change (out of its range, or refused by ``apply``) keeps the values in force and is answered with
+        the error (logged, counted in ``errors``)."""
         from rcl_interfaces.msg import SetParametersResult
 
-        for name, default in defaults.items():
+        from ehm.nodes.declared import Live, check_range, descriptor
+
+        specs = {n: d if isinstance(d, Live) else Live(d, f"live parameter '{n}'") for n, d in defaults.items()}
+        for name, spec in specs.items():
             if not self.has_parameter(name):
-                self.declare_parameter(name, default)
+                self._declaring.add(name)
+                self.declare_parameter(name, spec.default, descriptor(name, spec.default, spec))
+                self._declaring.discard(name)
         apply({n: self.get_parameter(n).value for n in defaults})
 
         def on_set(params):
@@ -142,11 +153,28 @@ class LayerNode(Node):
             if not changes:
                 return SetParametersResult(successful=True)
             try:
+                for name, value in changes.items():
+                    check_range(name, value, specs[name])
                 self.get_logger().info(apply(changes))
             except ValueError as exc:
                 self.errors += 1
                 self.get_logger().error(str(exc))
                 return SetParametersResult(successful=False, reason=str(exc))
+            return SetParametersResult(successful=True)
+
+        self.add_on_set_parameters_callback(on_set)
+
+    def _refuse_unknown_parameters(self) -> None:
+        """A set of a parameter the node does not have is refused (the nodes allow undeclared parameters
+        only to take their params file as it is)."""
+        from rcl_interfaces.msg import SetParametersResult
+
+        self._declaring: set[str] = set()    # names the node itself is declaring (live_parameters)
+
+        def on_set(params):
+            unknown = [p.name for p in params if not self.has_parameter(p.name) and p.name not in self._declaring]
+            if unknown:
+                return SetParametersResult(successful=False, reason=f"unknown parameter(s) {unknown}")
             return SetParametersResult(successful=True)
 
         self.add_on_set_parameters_callback(on_set)
