@@ -136,6 +136,8 @@ def test_a_graph_started_during_an_active_estop_never_moves():
     assert len(probe.u) >= 900 and all(u == 0.0 for _, u in probe.u), "a valve opened during the e-stop"
     xs = np.array([x for _, x, _, _ in probe.x])
     assert np.ptp(xs) < 1e-6, f"the rod moved by {np.ptp(xs)} m"
+    last = {kv.key: kv.value for kv in probe.statuses("controller")[-1].values}
+    assert last["stop_reasons"] == "estop" and int(last["neutral_ticks.e-stop"]) > 0, last
 
 
 def _run_with_rogue(mapping: dict, appear_s: float, leave_s: float, timeout: float):

@@ -55,6 +55,11 @@ class ActuationNode(LayerNode):
                                f"{self.setup.n_ticks} ticks of {self.dt * 1e3:.3g} ms")
 
     _errors = property(lambda self: self.errors)   # rejected commands (the name the tests know)
+    rt_skipped = 0.0   # real time: plant time [s] skipped to catch up with the wall clock
+
+    def diagnostic_values(self) -> dict:
+        return {"tick": str(self.k), "plant_time_s": f"{self.k * self.dt:.3f}",
+                "realtime_skipped_s": f"{self.rt_skipped:.3f}"}
 
     def _publish_state(self) -> None:
         tip = self.plant.tipping_moment() if hasattr(self.plant, "tipping_moment") else 0.0
@@ -102,6 +107,7 @@ class ActuationNode(LayerNode):
             else self.neutral
         steps, skipped = catch_up(now - self._t0_wall, self.dt, self.k, MAX_CATCH_UP)
         if skipped:
+            self.rt_skipped += skipped
             self.get_logger().warn(f"real time lost: {skipped * 1e3:.0f} ms behind, skipping", throttle_duration_sec=2.0)
             self._t0_wall += skipped
         for _ in range(steps - 1):

@@ -47,8 +47,14 @@ class ControllerNode(LayerNode):
             self.subscribe_input("hyd")
         self.subscribe_input("plan", lambda m: planned_from_msg(self.names, m), "rejected planned sample",
                              on_value=self._realtime_plan)
+        from ehm.nodes.safety import StepTally
+
+        self.tally = StepTally()   # /diagnostics: neutral ticks by reason, saturation share
         self.start_watchdog()
         self.get_logger().info(f"controller '{self.kind}' ({self.mode} mode) for {self.names}")
+
+    def diagnostic_values(self) -> dict:
+        return {"controller": self.kind, **self.tally.values()}
 
     @property
     def finished(self) -> bool:
@@ -74,6 +80,7 @@ class ControllerNode(LayerNode):
         except ValueError as exc:
             error = str(exc)
         step = self.layer.step(t, meas, self.dt, self.estop, self.options.input_timeout, error)
+        self.tally.add(step)
         log = self.get_logger()
         if step.neutral == "invalid feedback":
             log.error(f"invalid feedback: {step.detail}: valves neutral", throttle_duration_sec=1.0)

@@ -43,6 +43,29 @@ def producer_node_name(schedule, scenario, port: str) -> str | None:
     return layer
 
 
+class StepTally:
+    """What the controller reports on /diagnostics: control ticks, neutral ticks by reason (invalid
+    feedback, e-stop, no plan, plan stale), and the share of ticks with a saturated valve command."""
+
+    def __init__(self):
+        self.ticks = 0
+        self.saturated = 0
+        self.neutral: dict[str, int] = {}
+
+    def add(self, step) -> None:
+        self.ticks += 1
+        if step.neutral:
+            self.neutral[step.neutral] = self.neutral.get(step.neutral, 0) + 1
+        elif bool(step.output.saturated.any()):
+            self.saturated += 1
+
+    def values(self) -> dict[str, str]:
+        share = self.saturated / self.ticks if self.ticks else 0.0
+        out = {"control_ticks": str(self.ticks), "saturated_share": f"{share:.4f}"}
+        out.update({f"neutral_ticks.{r.replace(' ', '_')}": str(n) for r, n in sorted(self.neutral.items())})
+        return out
+
+
 class NodeSafety:
     """The safety inputs and /diagnostics of one :class:`ehm.nodes.adapter.LayerNode`."""
 
