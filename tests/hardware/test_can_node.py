@@ -104,7 +104,8 @@ class NodeRig:
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
         self.node = CanBridgeNode(context=self.ctx,
-                                  parameter_overrides=parameter_overrides({"scenario": mapping, "node": {}}))
+                                  parameter_overrides=parameter_overrides(
+                                      {"scenario": mapping, "node": {"authorised_publishers": ["controller_stand_in"]}}))
         self.core = self.node.core
         self.monitor = BusMonitor(self.channel, self.core.codec)
         self.updates = []            # (now, valves live, neutral sent, state)
@@ -366,6 +367,39 @@ def test_command_timeout_gives_neutral(node_rig):
         valve = rig.monitor.of("Valve_Cylinder")
         assert valve[-1][1]["Enable"] == 0 and valve[-1][1]["Direction"] == "NEUTRAL"
         assert_still_running(rig, t_last)
+
+    with_retries(node_rig, attempt)
+
+
+def test_rogue_valve_command_publisher_gives_neutral(node_rig):
+    """Command authority over CAN: a second publisher on /ehm/valve_commands (not the wired controller)
+    → the bridge takes no command (neither can be told apart), the command timeout puts the valves
+    neutral, an ERROR names it on /diagnostics; once it is gone the controller's commands drive again.
+    Margin: detection within the discovery of the rogue plus one check (20 periods), bounded by 5 s."""
+    from ehm_msgs.msg import ValveCommand
+
+    from ehm.nodes.common import TOPICS, qos, valve_msg
+
+    def attempt(rig):
+        import rclpy
+
+        rig.enable()
+        rogue = rclpy.create_node("rogue", context=rig.ctx)
+        pub = rogue.create_publisher(ValveCommand, TOPICS["valve_commands"], qos())
+        rogue.create_timer(COMMAND_PERIOD, lambda: pub.publish(valve_msg(0, ["cylinder"], [-U], "spool")))
+        rig.ex.add_node(rogue)
+        try:
+            assert rig.spin_until(lambda: bool(rig.node.authority.rogues) and rig.core.neutral_sent(), 5.0), \
+                "the rogue was not detected, or the valves did not go neutral"
+            assert rig.node.authority.rogues == {TOPICS["valve_commands"]: ["/rogue"]}
+            assert rig.spin_until(lambda: any(st.name == "can_bridge/authority" and "/rogue" in st.message
+                                              for _, arr in rig.diagnostics[-3:] for st in arr.status), 3.0), \
+                "no /diagnostics error naming the rogue"
+        finally:
+            rig.ex.remove_node(rogue)
+            rogue.destroy_node()
+        assert rig.spin_until(lambda: not rig.node.authority.rogues and not rig.core.neutral_sent(), 5.0), \
+            "the controller's commands did not drive again after the rogue left"
 
     with_retries(node_rig, attempt)
 

@@ -139,6 +139,10 @@ class CanBridgeNode(Node):
         self._inputs = [(control_subscription(self, ValveCommand, TOPICS["valve_commands"], self._on_command, opts),
                          self._on_command),
                         (self.create_subscription(Bool, TOPICS["estop"], self._on_estop, latched_qos()), self._on_estop)]
+        from ehm.nodes.safety import AuthorityWatch
+
+        self.authority = AuthorityWatch(self, {TOPICS["valve_commands"]: ("controller",
+                                                                         *opts.authorised_publishers)})
         try:
             from std_srvs.srv import Trigger
 
@@ -178,6 +182,8 @@ class CanBridgeNode(Node):
 
     # -- inputs -----------------------------------------------------------------------------------------
     def _on_command(self, msg) -> None:
+        if self.authority.rogues:   # not from the wired controller alone: none trusted (command timeout → neutral)
+            return
         try:
             self.core.set_command(list(msg.name), list(msg.command), msg.mode, time.monotonic())
         except ValueError as exc:
@@ -215,6 +221,7 @@ class CanBridgeNode(Node):
             self._tick()
             if self._k % SERVICE_EVERY == 0:
                 self._serve()
+                self._check_authority()
         self._k = max(self._k + 1, int((time.monotonic() - self._loop_t0) / self.dt))
 
     def _take_inputs(self) -> None:
@@ -226,6 +233,17 @@ class CanBridgeNode(Node):
                     if taken is None:
                         break
                     cb(taken[0])
+
+    def _check_authority(self) -> None:
+        """Every SERVICE_EVERY periods: a publisher other than the controller on /ehm/valve_commands → its
+        commands (and the controller's: they cannot be told apart) are not taken, so the command timeout
+        puts the valves neutral; logged and reported on /diagnostics until it is gone."""
+        if self.authority.check():
+            detail = self.authority.detail()
+            log = self.get_logger()
+            log.error(f"{detail}: valve commands ignored, valves neutral") if detail else \
+                log.warn("publishers without authority gone: valve commands taken again")
+            self._next_diag = -math.inf
 
     def _serve(self) -> None:
         """Answer a pending ~/reset request: an executor of its own for this node (the inputs were taken just
@@ -344,6 +362,10 @@ class CanBridgeNode(Node):
             level = Level.OK if age <= cfg.timeouts.sensor else Level.WARN
             out.append(Diagnostic(level, f"can_bridge/freshness/{f}",
                                   "sensor data fresh" if level == Level.OK else "sensor data not fresh", hw, vals))
+        if self.authority.rogues:
+            out.append(Diagnostic(Level.ERROR, "can_bridge/authority", self.authority.detail() +
+                                  ": valve commands ignored, valves neutral", hw,
+                                  {"rogues": ",".join(n for r in self.authority.rogues.values() for n in r)}))
         usable = self.core.measurement_usable(now)
         vals = {"published": str(self.n_published), "unusable_periods": str(self.n_unusable)}
         if usable:

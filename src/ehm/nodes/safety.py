@@ -5,7 +5,8 @@ command authority on its inputs, and its status on /diagnostics (the reasons: :m
 - **Heartbeat** (real time, ``operator.heartbeat_timeout`` > 0): ``std_msgs/Header`` on /ehm/heartbeat
   with ``frame_id`` = ``operator.heartbeat_source``; checked every :data:`HEARTBEAT_CHECK` s of wall time;
   none for longer than the timeout (or none yet) → the ``heartbeat`` reason.
-- **Authority** (controller and actuation layers): every :data:`AUTHORITY_CHECK` s of wall time the
+- **Authority** (controller and actuation layers; the CAN bridge in the actuation node's place uses the
+  same :class:`AuthorityWatch` on /ehm/valve_commands): every :data:`AUTHORITY_CHECK` s of wall time the
   number of publishers on each input topic is read from the graph cache (cheap); when it changes, their
   node names are compared with the node wired to publish it (the producing layer of the schedule, the
   CAN bridge in the actuation node's place, plus ``node.authorised_publishers``). Another publisher →
@@ -41,6 +42,39 @@ def producer_node_name(schedule, scenario, port: str) -> str | None:
 
         return BRIDGE_NODE_NAME
     return layer
+
+
+class AuthorityWatch:
+    """Publishers without authority on a node's input topics: ``guarded`` = {topic: authorised node names
+    (or /ns/name)}. :meth:`check` reads each topic's publisher count from the graph cache and, where it
+    changed, the publishers' names; it returns whether the set of rogues changed."""
+
+    def __init__(self, node, guarded: dict[str, tuple[str, ...]]):
+        self.node, self.guarded = node, dict(guarded)
+        self._counts: dict[str, int] = {}
+        self._rogues: dict[str, list[str]] = {}
+
+    def check(self) -> bool:
+        changed = False
+        for topic, allowed in self.guarded.items():
+            n = self.node.count_publishers(topic)
+            if self._counts.get(topic) == n:
+                continue
+            self._counts[topic] = n
+            infos = self.node.get_publishers_info_by_topic(topic)
+            rogues = rogue_publishers(((i.node_name, i.node_namespace) for i in infos), allowed)
+            if rogues != self._rogues.get(topic, []):
+                self._rogues[topic] = rogues
+                changed = True
+        return changed
+
+    @property
+    def rogues(self) -> dict[str, list[str]]:
+        """{topic: rogue publishers} of the topics that have any."""
+        return {t: r for t, r in self._rogues.items() if r}
+
+    def detail(self) -> str:
+        return authority_detail(self._rogues)
 
 
 class StepTally:
@@ -87,16 +121,15 @@ class NodeSafety:
                 node.subscribe("heartbeat", self._on_heartbeat)
                 node.create_timer(HEARTBEAT_CHECK, self._check_heartbeat)
                 self._check_heartbeat()
-        self.guarded: dict[str, tuple[str, ...]] = {}
+        self.authority = None
         if node.layer_name in GUARDED_LAYERS:
-            extra = tuple(node.options.authorised_publishers)
+            guarded = {}
             for spec in node.spec.inputs:
                 port = spec.topic_key(node.lockstep)
                 wired = producer_node_name(node.schedule, node.scenario, port)
                 if wired is not None:
-                    self.guarded[TOPICS[port]] = (wired, *extra)
-            self._counts: dict[str, int] = {}
-            self._rogues: dict[str, list[str]] = {}
+                    guarded[TOPICS[port]] = (wired, *node.options.authorised_publishers)
+            self.authority = AuthorityWatch(node, guarded)
             node.create_timer(AUTHORITY_CHECK, self.check_authority)
         node.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)
 
@@ -126,25 +159,13 @@ class NodeSafety:
         self.set("heartbeat", self.heartbeat.expired(now), self.heartbeat.detail(now))
 
     def check_authority(self) -> None:
-        """Re-read the publishers of an input topic whose publisher count changed."""
-        node, changed = self.node, False
-        for topic, allowed in self.guarded.items():
-            n = node.count_publishers(topic)
-            if self._counts.get(topic) == n:
-                continue
-            self._counts[topic] = n
-            infos = node.get_publishers_info_by_topic(topic)
-            rogues = rogue_publishers(((i.node_name, i.node_namespace) for i in infos), allowed)
-            if rogues != self._rogues.get(topic, []):
-                self._rogues[topic] = rogues
-                changed = True
-        if changed:
-            detail = authority_detail(self._rogues)
+        if self.authority.check():
+            detail = self.authority.detail()
             self.set("authority", bool(detail), detail + " (its messages ignored)" if detail else "")
 
     @property
     def rogues(self) -> dict[str, list[str]]:
-        return {t: r for t, r in getattr(self, "_rogues", {}).items() if r}
+        return self.authority.rogues if self.authority is not None else {}
 
     # -- diagnostics -----------------------------------------------------------------------------------
     def publish_diagnostics(self) -> None:
