@@ -8,7 +8,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ehm.command.goal_source import TrajectoryCommandSource, goal_from_mapping, motion_limits
+from ehm.command.goal_source import TrajectoryCommandSource, goal_from_mapping
+from ehm.sim.build import motion_limits
 from ehm.command.trajectory_goal import ErrorCode, MotionLimits
 from ehm.config import CONFIG_DIR, ConfigError
 from ehm.sim import build

@@ -95,15 +95,6 @@ def goal_from_mapping(data: Mapping[str, Any], key: str = "goal") -> TrajectoryG
     return from_mapping(TrajectoryGoal, data, key)
 
 
-def motion_limits(scenario) -> MotionLimits:
-    """The bounds a goal must respect: the scenario's planner bounds. The one place the command layer
-    and the machine description read them (should the planner derive them from the machine, only this
-    function changes)."""
-    from ehm.sim.build import planner_envelope
-
-    return MotionLimits.of(planner_envelope(scenario))
-
-
 class TrajectoryCommandSource:
     """Setpoint source of the ``trajectory`` command mode.
 

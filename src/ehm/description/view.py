@@ -93,11 +93,11 @@ class MachineView:
 
 def build_view(sc, visual_file):
     """(MachineView, URDF text) of a scenario: the arm's tree or the rig's."""
-    from ehm.command.goal_source import motion_limits
     from ehm.config import from_mapping, load
     from ehm.description.markers import MachineMarkers, MarkerParams
     from ehm.description.urdf import to_urdf
     from ehm.description.view import MachineView, PublishRates
+    from ehm.sim.build import motion_limits
     from ehm.sim import build
     from ehm.sim.scenario import resolve_path
 

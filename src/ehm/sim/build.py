@@ -186,6 +186,14 @@ def machine_model(sc: Scenario):
     return MachineModel.from_mappings(sc.plant.machine_mapping(), sc.plant.hydraulics_mapping(), sc.plant.machine)
 
 
+def motion_limits(sc: Scenario):
+    """The bounds a trajectory goal must respect (``MotionLimits``): the scenario's planner envelope
+    (:func:`planner_envelope`). The one place the command layer and the machine description read them."""
+    from ehm.command.trajectory_goal import MotionLimits
+
+    return MotionLimits.of(planner_envelope(sc))
+
+
 def planner_envelope(sc: Scenario):
     """The state-independent bounds a command may be checked against (e.g. MotionLimits.of(...)): the
     scenario's planner bounds, and with ``bounds: machine`` these caps tightened by the sections'
@@ -213,7 +221,7 @@ def machine_strokes(cfg: PlantConfig) -> np.ndarray:
 
 def build_trajectory_source(sc: Scenario, kinematics=None):
     """The ``trajectory`` command mode's source (its scheduled goals checked from the initial state)."""
-    from ehm.command.goal_source import build_trajectory_source as build, motion_limits
+    from ehm.command.goal_source import build_trajectory_source as build
 
     with section("plant"):
         x0 = initial_position(sc.plant)
