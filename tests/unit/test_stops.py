@@ -35,10 +35,9 @@ def test_reasons_are_reported_in_a_fixed_order():
     assert s.describe() == "estop; authority: x"
 
 
-def test_heartbeat_expires_after_the_timeout_and_before_the_first_beat():
+def test_heartbeat_is_expired_before_the_first_beat_and_after_the_timeout():
     w = HeartbeatWatch(0.5, start=10.0)
-    assert not w.expired(10.4)
-    assert w.expired(10.51), "a source that never beats stops the machine once the timeout has passed"
+    assert w.expired(10.0) and w.expired(10.4), "nothing moves before the first beat"
     w.beat(10.6)
     assert not w.expired(11.0) and w.expired(11.11)
     w.beat(10.0)                       # an older beat (reordered) never moves the last beat back

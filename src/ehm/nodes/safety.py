@@ -120,7 +120,10 @@ class NodeSafety:
                 self.heartbeat = HeartbeatWatch(op.heartbeat_timeout, time.monotonic())
                 node.subscribe("heartbeat", self._on_heartbeat)
                 node.create_timer(HEARTBEAT_CHECK, self._check_heartbeat)
-                self._check_heartbeat()
+                now = time.monotonic()    # stopped from the start: no heartbeat yet (logged at the first check)
+                self.stops.set("heartbeat", True, self.heartbeat.detail(now))
+                node.get_logger().warn(f"stopped until the operator heartbeat of "
+                                       f"'{op.heartbeat_source}' arrives (timeout {op.heartbeat_timeout:g} s)")
         self.authority = None
         if node.layer_name in GUARDED_LAYERS:
             guarded = {}

@@ -208,8 +208,8 @@ class ActuationConfig:
 @dataclass(frozen=True)
 class OperatorConfig:
     """The operator's safety inputs (:mod:`ehm.sim.stops`). heartbeat_timeout [s]: in real time, the graph
-    stops (every layer's e-stop behaviour) when the operator source has sent no heartbeat on
-    /ehm/heartbeat for longer than this, or none yet; 0 = no heartbeat required. Lockstep runs ignore it
+    stops (every layer's e-stop behaviour) while the operator source has sent no heartbeat on
+    /ehm/heartbeat yet, or none for longer than this; 0 = no heartbeat required. Lockstep runs ignore it
     (sim time does not pass while the graph waits). heartbeat_source: the node name of that source
     (``teleop_keyboard``, ``estop``); heartbeats from other nodes are not counted."""
 

@@ -9,7 +9,7 @@ released on its own, so a released e-stop does not hide a missing heartbeat and 
 - ``estop``: the operator's e-stop, latched on ``/ehm/estop`` (transient local: a node that starts or
   restarts while it is engaged receives it at once and comes up stopped).
 - ``heartbeat``: real time with ``operator.heartbeat_timeout`` > 0 — the configured operator source
-  (keyboard teleop, ``scripts/estop.py``) has sent no heartbeat for longer than the timeout, or none yet.
+  (keyboard teleop, ``scripts/estop.py``) has sent none yet, or none for longer than the timeout.
 - ``authority``: a publisher other than the node wired to produce one of the layer's inputs is on its
   topic (:func:`rogue_publishers`); its messages cannot be told apart from the wired node's, so none are
   trusted while it persists.
@@ -56,9 +56,9 @@ class StopReasons:
 
 @dataclass
 class HeartbeatWatch:
-    """Absence of the operator's heartbeat: ``expired(t)`` once more than ``timeout`` [s] passed since the
-    last beat, or since ``start`` [s] before the first beat (a source that never comes stops the machine
-    too). Times on one monotonic clock [s]."""
+    """Absence of the operator's heartbeat: ``expired(t)`` before the first beat (nothing moves until the
+    operator source is there) and once more than ``timeout`` [s] passed since the last beat. ``start`` [s]:
+    when the watch began (for the reported age). Times on one monotonic clock [s]."""
 
     timeout: float
     start: float
@@ -77,7 +77,7 @@ class HeartbeatWatch:
         return t - (self.start if self.last is None else self.last)
 
     def expired(self, t: float) -> bool:
-        return self.age(t) > self.timeout
+        return self.last is None or t - self.last > self.timeout
 
     def detail(self, t: float) -> str:
         if self.last is None:
