@@ -112,6 +112,17 @@ def test_rest_to_rest_arrival_against_ruckig(b, dist, sign):
     assert abs(V[-1, 0]) < 1e-9 and abs(A[-1, 0]) < 1e-7
 
 
+# Known defect, found by hypothesis's random exploration (dev profile) after the merge: with the lowest jerk
+# bound of the range and a distance too short for any velocity or acceleration bound to bind (a pure
+# jerk profile, 4·t1 ≈ 2.2 s), the planner stops ≈ 0.4 mm short on the braking curve's one-period lead and
+# creeps the rest at ≈ 2 mm/s: it arrives 31-39 steps after Ruckig's optimum instead of ≤ 30. In a scan
+# of 800 random cases (j_max 0.5-50 m/s³) these were the only ones. Strict: it fails once fixed.
+@pytest.mark.xfail(strict=True, reason="known: low-jerk pure-jerk profiles land 31-39 steps after Ruckig")
+@pytest.mark.parametrize("b, dist, sign", [((0.25, 0.25, 1.0, 1.0, 0.5), 0.15773634812577556, -1.0)])
+def test_low_jerk_arrival_is_late_known_defect(b, dist, sign):
+    test_rest_to_rest_arrival_against_ruckig.hypothesis.inner_test(b, dist, sign)
+
+
 @settings(max_examples=20, deadline=None)
 @given(bounds, st.lists(st.tuples(st.floats(-0.5, 0.5), st.floats(-0.05, 0.05), st.integers(5, 80)),
                         min_size=1, max_size=6))

@@ -92,24 +92,10 @@ def _seg_extreme(e, v, a, j, t, sign):
     return best
 
 
-def stop_extreme(e, v, a, alo, ahi, jlo, jhi, sign):
-    """The time-optimal stop of (ė, ë) = (v, a) → (0, 0) from error e [m], with error-acceleration bounds
-    alo < 0 < ahi [m/s²] and jerk bounds jlo < 0 < jhi [m/s³]: the largest sign·e along it times sign
-    (sign = +1: the highest error reached, −1: the lowest), ends included.
-
-    The profile: the acceleration goes at the jerk bound to a peak a₁ (clipped at alo / ahi, then held),
-    then back to 0 at the opposite jerk bound, a₁ chosen so that the velocity ends at 0 together with
-    the acceleration: with v_r = v + a|a|/(2|j|) (the velocity left after bringing a to 0 directly),
-    v_r > 0 needs a₁ = −√((v + a²/(2|j_lo|)) / (1/(2|j_lo|) + 1/(2 j_hi))) < 0, v_r < 0 the mirror."""
-    if a > 0.0:
-        vr = v + a * a / (2.0 * -jlo)
-    else:
-        vr = v - a * a / (2.0 * jhi)
-    if vr == 0.0:
-        if a == 0.0:
-            return e
-        j = jlo if a > 0.0 else jhi
-        return sign * _seg_extreme(e, v, a, j, -a / j, sign)
+def _braking(v, a, vr, alo, ahi, jlo, jhi):
+    """The braking profile of a state with residual velocity ``vr`` ≠ 0 (the velocity left once the
+    acceleration is brought to 0 at the jerk bound): jerk j1 for t1 to the acceleration peak a1 (clipped
+    at its bound), a1 held for t2, then jerk j3 to a = 0. Returns (a1, j1, t1, t2, j3)."""
     if vr > 0.0:
         c = 1.0 / (2.0 * -jlo) + 1.0 / (2.0 * jhi)
         a1 = -math.sqrt((v + a * a / (2.0 * -jlo)) / c)
@@ -130,6 +116,28 @@ def stop_extreme(e, v, a, alo, ahi, jlo, jhi, sign):
     t2 = -(v + dv1 + dv3) / a1
     if t2 < 0.0:
         t2 = 0.0
+    return a1, j1, t1, t2, j3
+
+
+def stop_extreme(e, v, a, alo, ahi, jlo, jhi, sign):
+    """The time-optimal stop of (ė, ë) = (v, a) → (0, 0) from error e [m], with error-acceleration bounds
+    alo < 0 < ahi [m/s²] and jerk bounds jlo < 0 < jhi [m/s³]: the largest sign·e along it times sign
+    (sign = +1: the highest error reached, −1: the lowest), ends included.
+
+    The profile: the acceleration goes at the jerk bound to a peak a₁ (clipped at alo / ahi, then held),
+    then back to 0 at the opposite jerk bound, a₁ chosen so that the velocity ends at 0 together with
+    the acceleration: with v_r = v + a|a|/(2|j|) (the velocity left after bringing a to 0 directly),
+    v_r > 0 needs a₁ = −√((v + a²/(2|j_lo|)) / (1/(2|j_lo|) + 1/(2 j_hi))) < 0, v_r < 0 the mirror."""
+    if a > 0.0:
+        vr = v + a * a / (2.0 * -jlo)
+    else:
+        vr = v - a * a / (2.0 * jhi)
+    if vr == 0.0:
+        if a == 0.0:
+            return e
+        j = jlo if a > 0.0 else jhi
+        return sign * _seg_extreme(e, v, a, j, -a / j, sign)
+    a1, j1, t1, t2, j3 = _braking(v, a, vr, alo, ahi, jlo, jhi)
     t3 = -a1 / j3
     best = _seg_extreme(e, v, a, j1, t1, sign)
     e1 = _seg_x(e, v, a, j1, t1)
@@ -156,26 +164,7 @@ def stop_position(e, v, a, alo, ahi, jlo, jhi):
             return e
         j = jlo if a > 0.0 else jhi
         return _seg_x(e, v, a, j, -a / j)
-    if vr > 0.0:
-        c = 1.0 / (2.0 * -jlo) + 1.0 / (2.0 * jhi)
-        a1 = -math.sqrt((v + a * a / (2.0 * -jlo)) / c)
-        if a1 < alo:
-            a1 = alo
-        j1 = jlo if a1 <= a else jhi
-        j3 = jhi
-    else:
-        c = 1.0 / (2.0 * jhi) + 1.0 / (2.0 * -jlo)
-        a1 = math.sqrt((-v + a * a / (2.0 * jhi)) / c)
-        if a1 > ahi:
-            a1 = ahi
-        j1 = jhi if a1 >= a else jlo
-        j3 = jlo
-    t1 = (a1 - a) / j1
-    dv1 = (a1 * a1 - a * a) / (2.0 * j1)
-    dv3 = -a1 * a1 / (2.0 * j3)
-    t2 = -(v + dv1 + dv3) / a1
-    if t2 < 0.0:
-        t2 = 0.0
+    a1, j1, t1, t2, j3 = _braking(v, a, vr, alo, ahi, jlo, jhi)
     e1 = _seg_x(e, v, a, j1, t1)
     v1 = _seg_v(v, a, j1, t1)
     e2 = e1 + t2 * v1 + 0.5 * t2 * t2 * a1
@@ -379,7 +368,7 @@ def jerk_step(work, xd, vd, ad, T):
 
 _compiled = {}
 #: helpers of jerk_step, compiled in call order
-_HELPERS = ("_seg_x", "_seg_v", "_seg_extreme", "stop_extreme", "stop_position", "_next_stop", "jerk_box", "deadbeat", "axis_jerk")
+_HELPERS = ("_seg_x", "_seg_v", "_seg_extreme", "_braking", "stop_extreme", "stop_position", "_next_stop", "jerk_box", "deadbeat", "axis_jerk")
 
 
 def compiled_jerk_step(n: int):
