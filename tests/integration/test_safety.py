@@ -115,15 +115,16 @@ def test_a_node_started_during_an_active_estop_comes_up_stopped():
             probe.node.destroy_node()
 
 
-def test_a_graph_started_during_an_active_estop_never_moves():
+def test_a_graph_started_during_an_active_estop_never_moves(tmp_path):
     """Lockstep case 1 started with the e-stop already engaged: every valve command is neutral and the rod
-    stays where it started (the plan of case 1 moves it by 0.2 m/s within the first second)."""
+    stays where it started (the plan of case 1 moves it by 0.2 m/s within the first second). The
+    controller's and the recorder's /diagnostics say so."""
     from std_msgs.msg import Bool
 
     with ros_context() as ctx:
         probe = Probe(ctx)
         probe.estop.publish(Bool(data=True))
-        nodes = build_graph(_case1(1.0), None, context=ctx)
+        nodes = build_graph(_case1(1.0), tmp_path / "bag", context=ctx)
         ex = make_executor("single", context=ctx)
         for n in [*nodes.values(), probe.node]:
             ex.add_node(n)
@@ -138,6 +139,9 @@ def test_a_graph_started_during_an_active_estop_never_moves():
     assert np.ptp(xs) < 1e-6, f"the rod moved by {np.ptp(xs)} m"
     last = {kv.key: kv.value for kv in probe.statuses("controller")[-1].values}
     assert last["stop_reasons"] == "estop" and int(last["neutral_ticks.e-stop"]) > 0, last
+    rec = [s for s in probe.diag if s.name.startswith("ehm/recorder:")]
+    assert rec and _levels(rec) == {0}, "no OK recorder status"
+    assert int({kv.key: kv.value for kv in rec[-1].values}["messages"]) > 0
 
 
 def _run_with_rogue(mapping: dict, appear_s: float, leave_s: float, timeout: float):

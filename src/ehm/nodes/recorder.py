@@ -44,12 +44,14 @@ from rclpy.node import Node
 from ehm import runrecord
 from ehm.bag import DEFAULT_CHUNK_SIZE, BagWriter, qos_profile, type_hash
 from ehm.config import ConfigError
-from ehm.nodes.common import TOPIC_TYPES, load_config, message_class, node_kwargs, qos, run_node, stamp_ns
+from ehm.nodes.common import TOPIC_TYPES, TOPICS, load_config, message_class, node_kwargs, qos, run_node, stamp_ns
 
 #: Types whose CDR payload starts with a builtin_interfaces/Time (a Header's stamp or Clock.clock).
 _STAMP_FIRST = {t for t in TOPIC_TYPES.values() if t != "std_msgs/msg/Bool"}
 #: How often [s] the recorder looks for publishers of topics that are not in the bag yet.
 DISCOVERY_PERIOD = 0.25
+#: Period [s wall] of the recorder's health status on /diagnostics.
+DIAGNOSTICS_PERIOD = 1.0
 
 
 def offered_qos(profile) -> dict:
@@ -112,8 +114,15 @@ class RecorderNode(Node):
                                            raw=True)
             self._subs.append((sub, cb))
         self._last_discovery = 0.0
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self._diag_pub = self.create_publisher(DiagnosticArray, TOPICS["diagnostics"], qos(10))
+        self._next_diag = 0.0
         if not self.poll_period:   # spun by an executor: discovery on a timer (run_node's loop polls)
             self._discovery_timer = self.create_timer(DISCOVERY_PERIOD, self.discover)
+        # health status: on this timer where an executor spins the node (in-process graphs), from poll()
+        # in the recorder's own process (no executor there)
+        self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)
         self.discover()
         self.get_logger().info(f"recording {len(self.params.topics)} topics to {self.params.output}"
                                + (f" (run record of '{record['run']}')" if record else " (no run record)"))
@@ -173,8 +182,11 @@ class RecorderNode(Node):
     def poll(self) -> int:
         """Take and write every message waiting in the subscriptions (the polling loop of ``run_node``);
         returns how many. Messages are written topic by topic; the bag's reader orders them by time."""
-        if time.monotonic() - self._last_discovery > DISCOVERY_PERIOD:
+        now = time.monotonic()
+        if now - self._last_discovery > DISCOVERY_PERIOD:
             self.discover()
+        if now >= self._next_diag:
+            self.publish_diagnostics()
         n = 0
         for sub, cb in self._subs:
             handle = sub.handle
@@ -186,6 +198,23 @@ class RecorderNode(Node):
                     cb(taken[0])
                     n += 1
         return n
+
+    def publish_diagnostics(self) -> None:
+        """Recorder health on /diagnostics: OK while the bag is written, ERROR once the writer failed
+        (messages dropped; control is not affected); messages written, topics in the bag."""
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        self._next_diag = time.monotonic() + DIAGNOSTICS_PERIOD
+        w = self.writer
+        level = DiagnosticStatus.ERROR if w.failed else DiagnosticStatus.OK
+        values = {"messages": str(w.message_count), "topics": str(sum(w.has_topic(t) for t in self.params.topics)),
+                  "output": str(self.params.output), "writer_error": str(w.error or "")}
+        status = DiagnosticStatus(level=level, name=f"ehm/recorder: {self.get_fully_qualified_name()}",
+                                  message=f"writer failed: {w.error}" if w.failed else "recording",
+                                  values=[KeyValue(key=k, value=v) for k, v in values.items()])
+        arr = DiagnosticArray(status=[status])
+        arr.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(arr)
 
     def close(self):
         try:
