@@ -56,16 +56,12 @@ class RunResult:
 
 
 def realtime_wait_for(record: bool, scenario) -> list[str]:
-    """Subscriber counts the CAN bridge node (in the actuation node's place) waits for before it starts a
-    real-time run: the state's readers (controller, planner, command node) and the plan's and the
-    setpoints' (a node still compiling its kernels would otherwise miss the run's start)."""
-    from ehm.sim.build import build_controller, controller_reads_pressures
+    """Subscriber counts the real-time actuation node (or the CAN bridge node in its place) waits for
+    before it starts a real-time run (else the first seconds ran with no planner, valves neutral):
+    :func:`ehm.sim.schedule.realtime_wait_for_conditions`."""
+    from ehm.sim.schedule import realtime_wait_for_conditions
 
-    r = 1 if record else 0
-    h = 1 if controller_reads_pressures(build_controller(scenario)) else 0
-    h += 1 if scenario.planner.bounds == "machine" else 0     # the planner's machine-derived bounds
-    return [f"/ehm/cylinder_states:{3 + r}", f"/ehm/hydraulics:{h + r}", f"/ehm/planned:{1 + r}",
-            f"/ehm/setpoints:{1 + r}"]
+    return realtime_wait_for_conditions(record, scenario)
 
 
 #: Scheduling niceness per node process. The recorder is outside the lockstep chain: on a busy machine it
@@ -174,8 +170,10 @@ class GraphRun:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
                 if node == "actuation" and self.scenario.mode == "sim":
                     opts.setdefault("wait_for", wait_for_conditions(self.record, self.scenario))
-                elif node == "actuation" and self.scenario.actuation.kind == "can":
+                elif node == "actuation":   # real time (direct or over CAN) starts once the graph is up
                     opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario))
+                    if self.scenario.actuation.kind != "can":
+                        opts.setdefault("period_record", str(self.out / "periods.npz"))
                 cfg = {"scenario": self.resolved, "node": opts}
             f = pdir / f"{node}.yaml"
             ros_name = node

@@ -79,7 +79,7 @@ def test_live_limits_in_real_time():
         def spin_for(seconds):
             end = time.monotonic() + seconds
             while time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.01)
+                nodes["actuation"].spin_once(ex)   # the real-time actuation node steps its periods here
 
         def since(t0):
             return [p for p in planned if p[0] > t0 + 0.3]

@@ -28,6 +28,8 @@ class NodeOptions:
     /ehm/cylinder_states, /ehm/hydraulics) instead of reliable; all nodes of a graph must agree.
     drop_fraction / drop_seed: fault injection — each message this node publishes on a control topic is
     dropped with this probability (seeded); real-time mode only (the lockstep needs every message).
+    period_record: real time, actuation node: file (npz) for the record of every control period
+    (:class:`ehm.realtime.periods.PeriodLog`); empty: none.
     """
 
     executor: str = "single"
@@ -39,6 +41,7 @@ class NodeOptions:
     best_effort: bool = False
     drop_fraction: float = 0.0
     drop_seed: int = 0
+    period_record: str = ""
 
     def validate(self):
         if not 0.0 <= self.drop_fraction < 1.0:

@@ -82,10 +82,13 @@ def run_node(factory, argv: list[str] | None = None, executor: str = "single") -
         if not poll_period:
             ex = make_executor(getattr(node, "executor_kind", executor))
             ex.add_node(node)
+        spin = getattr(node, "spin_once", None) if ex is not None else None
         last_check = last_ok = time.monotonic()
         monotonic = time.monotonic
         while not stop["flag"] and not getattr(node, "done", False):
-            if ex is not None:
+            if spin is not None:   # a node with its own spin loop (the real-time actuation node)
+                spin(ex)
+            elif ex is not None:
                 ex.spin_once(timeout_sec=0.05)
             else:  # a polling node (the recorder): batch takes, no executor, no wake-up per message
                 node.poll()

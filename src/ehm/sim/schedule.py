@@ -21,6 +21,8 @@ writes to the bag.
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from dataclasses import dataclass, field
 
@@ -245,6 +247,17 @@ def layer_specs(scenario) -> Schedule:
     period_ns = period_ns_of(rates.control)
     n_ticks = int(math.floor(scenario.duration * rates.control + 1e-9))
     return Schedule(period_ns, n_ticks, P, C, lockstep, layers, pressures, every_state)
+
+
+def realtime_wait_for_conditions(record: bool, scenario) -> list[str]:
+    """Subscriber counts ("topic:count") the real-time actuation node (or the CAN bridge node in its
+    place) waits for before the run starts: the real-time readers of the state, the hydraulics, the plan
+    and the setpoints (+1 each for the recorder), so that no period runs before its planner and controller
+    exist."""
+    sched = layer_specs(dataclasses.replace(scenario, mode="realtime"))
+    r = 1 if record else 0
+    return [f"{PORTS[p].topic}:{len(sched.readers(p, lockstep=False)) + r}"
+            for p in ("cylinder_states", "hydraulics", "planned", "setpoints")]
 
 
 def wait_for_conditions(record: bool, scenario) -> list[str]:
