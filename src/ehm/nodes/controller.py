@@ -23,6 +23,7 @@ import sys
 from ehm.nodes.adapter import LayerNode, stamp_ns_of
 from ehm.nodes.convert import controller_state_msg, measurement_from_msgs, planned_from_msg, valve_msg
 from ehm.nodes.process import run_node
+from ehm.realtime.plan_gate import PlanGate
 from ehm.signals import Reference
 from ehm.sim import build
 from ehm.sim.layers import ControlLayer
@@ -51,7 +52,7 @@ class ControllerNode(LayerNode):
         self._acted_ns = None   # real time: stamp of the last state acted on
         self.subscribe_input("plan", lambda m: planned_from_msg(self.names, m), "rejected planned sample",
                              on_value=self._realtime_plan)
-        self._pending_plan = None   # real time: (t [s], sample) not yet taken
+        self._plans = PlanGate()   # real time: the plans not yet in force
         self._log_invalid, self._log_stale = self.throttled("error", 1.0), self.throttled("error", 1.0)
         self._log_no_plan = self.throttled("info", float("inf"))
         self.start_watchdog()
@@ -93,7 +94,7 @@ class ControllerNode(LayerNode):
 
     # -- realtime ---------------------------------------------------------------------------------------
     def _realtime_plan(self, sample, msg) -> None:
-        self._pending_plan = (stamp_ns_of(msg) / 1e9, sample)
+        self._plans.put(stamp_ns_of(msg) / 1e9, sample)
 
     def _realtime_hyd(self, hs, msg) -> None:
         js = self.latest.get("state")
@@ -109,9 +110,8 @@ class ControllerNode(LayerNode):
             return
         self._acted_ns = ns
         t = ns / 1e9
-        if self._pending_plan is not None and self._pending_plan[0] <= t:
-            self.layer.set_plan(*self._pending_plan)
-            self._pending_plan = None
+        if (plan := self._plans.take(t)) is not None:
+            self.layer.set_plan(*plan)
         self._control(ns, t, js, hs)
 
 
