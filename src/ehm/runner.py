@@ -68,6 +68,9 @@ def realtime_wait_for(record: bool, scenario) -> list[str]:
 #: yields the CPU to the nodes the tick waits for and catches up from its 10 s keep-last history (a
 #: recorder that falls further behind loses its oldest messages, never slows the control loop).
 NICENESS = {"recorder": 10, "description": 10}
+#: Nodes that get the real-time profile (config/realtime.yaml) in real-time mode: the 1 kHz chain and the
+#: layers above it (the CAN bridge node applies its own SCHED_FIFO priority).
+PROFILE_NODES = ("actuation", "controller", "planner", "command")
 
 
 def pinned_cpus(pin: bool) -> dict[str, set[int]]:
@@ -127,8 +130,10 @@ class GraphRun:
 
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
                  domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True,
-                 description: bool = True):
+                 description: bool = True, rt_profile: bool = True):
         self.name = name
+        #: real-time mode: hand the nodes of PROFILE_NODES the real-time profile (ehm.realtime.profile)
+        self.rt_profile = rt_profile
         self.description = description
         self.mapping = mapping
         #: what the nodes receive: the run with its files inline (a node needs no config/ checkout)
@@ -205,11 +210,22 @@ class GraphRun:
             self.logs[node] = log
             fh = open(log, "wb")  # noqa: SIM115 - closed in stop()
             nice, cpus = NICENESS.get(node, 0), pins.get(node)
+            node_env_ = env
+            if self.profiled(node):
+                from ehm.realtime.profile import PROFILE_ENV
+
+                node_env_ = {**env, PROFILE_ENV: node}
             self.procs[node] = subprocess.Popen(
                 [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "--params-file", str(f)],
-                stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True,
+                stdout=fh, stderr=subprocess.STDOUT, env=node_env_, cwd=str(REPO_ROOT), start_new_session=True,
                 preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
             fh.close()
+
+    def profiled(self, node: str) -> bool:
+        """Whether ``node`` gets the real-time profile: real-time mode, profile on, a node of the chain
+        (not the CAN bridge node in the actuation node's place)."""
+        return (self.rt_profile and self.scenario.mode != "sim" and node in PROFILE_NODES
+                and not (node == "actuation" and self.scenario.actuation.kind == "can"))
 
     def started(self) -> bool:
         """True once the actuation node has started the run (lockstep: the graph was complete)."""
@@ -359,7 +375,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
                       show_progress: bool = True, overrides: dict | None = None,
                       domain_id: int | None = None, single_process: bool = False,
                       node_options: dict | None = None, pin: bool = True,
-                      description: bool = True) -> list[RunResult]:
+                      description: bool = True, rt_profile: bool = True) -> list[RunResult]:
     """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>)."""
     from ehm.sim.scenario import deep_merge
 
@@ -377,7 +393,8 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
     single = len(runs) == 1
     for v in selected:
         g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
-                     domain_id=domain_id, extra_node_options=node_options, pin=pin, description=description)
+                     domain_id=domain_id, extra_node_options=node_options, pin=pin, description=description,
+                     rt_profile=rt_profile)
         if single_process:
             results.append(g.run_single_process(timeout=timeout))
         else:

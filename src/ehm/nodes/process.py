@@ -57,6 +57,15 @@ def _alive(pid: int) -> bool:
         return True
 
 
+def _apply_realtime_profile(node) -> None:
+    """The real-time profile the runner handed this process (``EHM_RT_PROFILE``, :mod:`ehm.realtime.profile`),
+    after the node's set-up: one warning where the OS does not permit it, the summary as an info line."""
+    from ehm.realtime.profile import apply_from_environment
+
+    log = node.get_logger()
+    apply_from_environment(warn=log.warn, info=log.info)
+
+
 def run_node(factory, argv: list[str] | None = None, executor: str = "single") -> int:
     """Create the node from ``factory()``, spin until shutdown/SIGINT/SIGTERM or ``node.done``, return
     the exit code (``node.exit_code`` if set; 2 for a configuration error)."""
@@ -77,6 +86,7 @@ def run_node(factory, argv: list[str] | None = None, executor: str = "single") -
         except (ConfigError, ValueError) as exc:
             print(f"[ehm] configuration error: {exc}", file=sys.stderr, flush=True)
             return 2
+        _apply_realtime_profile(node)
         poll_period = getattr(node, "poll_period", 0.0) if callable(getattr(node, "poll", None)) else 0.0
         ex = None
         if not poll_period:
