@@ -3,7 +3,14 @@
 # root or CAP_SYS_NICE / CAP_IPC_LOCK and an RLIMIT_RTPRIO / RLIMIT_MEMLOCK that allow it); where not, one
 # warning and the plain scheduler. scripts/run.py --no-rt-profile switches it off.
 profile:
-  enabled: true
+  # Off by default: measured on this 2-core machine (case 1, real time, scripts/bench_realtime.py and
+  # per-process CPU from /proc), with the profile the actuation and controller processes (SCHED_FIFO 80)
+  # each ran at 95 % of a CPU (the kernel's real-time limit, sched_rt_runtime_us 950000) while the
+  # planner, command node and recorder got 0-6 %: plan stale, ~45 periods lost each second. Without
+  # SCHED_FIFO the same processes take 20-35 % each. The cause was not found in the time (not mlockall,
+  # not the pinning, not Fast DDS's shared-memory transport: each changed nothing). Switch it on here
+  # (enabled: true) or per run (scripts/bench_realtime.py runs both).
+  enabled: false
   # SCHED_FIFO priority (1..99) per node. The 1 kHz chain (actuation, controller) is on top; the 100 Hz
   # planner and 20 Hz command node run below it, so that they never delay a control period but still
   # preempt the machine's ordinary load (on 2 cores, plain-priority planner/command nodes were starved by
@@ -14,7 +21,9 @@ profile:
   lock_memory: true          # mlockall(MCL_CURRENT | MCL_FUTURE): no page fault inside a period
   gc_freeze: true            # gc.freeze() after set-up, then gc.disable(): no cyclic collection in a callback
   # CPU per node, as an index into the CPUs the process may use; nodes not listed are left to the OS
-  # (the runner pins the actuation and controller nodes to a CPU each already). Measured on the rt
-  # branch: planner and command node on the actuation's CPU cut the plan gaps to 10-13 ms (40-120 ms
-  # when they shared the controller's CPU).
-  cpu: {planner: 0, command: 0}
+  # (the runner pins the actuation and controller nodes to a CPU each already). Measured here (case 1,
+  # 2 cores): the actuation process takes 60-90 % of its CPU (main thread + Fast DDS's async thread);
+  # with the planner and command node pinned beside it that CPU's SCHED_FIFO load passed the kernel's
+  # real-time limit (sched_rt_runtime_us 950000 of 1000000) and every real-time task on it was throttled
+  # for ~50 ms each second (49-56 periods lost at a time): they are not pinned.
+  cpu: {}

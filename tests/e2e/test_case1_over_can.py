@@ -26,11 +26,10 @@ import pytest
 from ehm.hardware.bench import compare_runs
 from ehm.hardware.launch import fifo_permitted
 
-# slow (kept out of the default run): on a 2-core machine the ECU (SCHED_FIFO 50) and the bridge's 1 kHz
-# loop (SCHED_FIFO 40) can take both cores from the normal-priority planner/controller/command nodes; in a
-# fresh-clone CI run the graph stalled until the 300 s test timeout (a 9 s case). Issue 18 stays open on it
-# (freshness 94-98 % against 99 %); run it with EHM_TEST_MARKERS=slow scripts/test.sh tests/e2e/test_case1_over_can.py
-pytestmark = [pytest.mark.e2e, pytest.mark.ros, pytest.mark.timing, pytest.mark.slow]
+# The graph's planner, controller and command node run under the real-time profile (config/realtime.yaml:
+# SCHED_FIFO 60/80/50): at normal priority a SCHED_FIFO ECU (50) and bridge (40) took both cores from them
+# on this 2-core machine and, in a fresh-clone CI run, the 9 s case stalled until the 300 s test timeout.
+pytestmark = [pytest.mark.e2e, pytest.mark.ros, pytest.mark.timing]
 FRESH_TARGET = 0.99
 RMS_RATIO_TARGET = 1.5
 #: Largest |x − x_p| [m] of a direct real-time run that tracks at all: case 1 stays within millimetres when

@@ -202,7 +202,9 @@ def layer_specs(scenario) -> Schedule:
     lockstep = scenario.mode == "sim"
     every_state = scenario.plant.kind == "arm"
     pressures = reads_pressures(scenario.controller.kind, scenario.controller.params())
-    command_inputs = [InputSpec("state", "planner_rate_states", C, realtime_port="cylinder_states",
+    # real time too, the command node and the planner read the planner-rate states (100 Hz), not the 1 kHz
+    # ones: measured on 2 cores, deserialising every state took each of them 45 % of a CPU
+    command_inputs = [InputSpec("state", "planner_rate_states", C,
                                 fallback="a state that is invalid skips the tick (no setpoint)")]
     listens = ["estop"]
     if every_state and lockstep:
@@ -218,7 +220,7 @@ def layer_specs(scenario) -> Schedule:
         fallback="no plan: the last one is propagated until it is older than node.input_timeout, then "
                  "valves neutral"))
     planner_inputs = [
-        InputSpec("state", "planner_rate_states", P, realtime_port="cylinder_states",
+        InputSpec("state", "planner_rate_states", P,
                   fallback="no valid state to start from: nothing published for the tick"),
         InputSpec("setpoint", "setpoints", C, may_die=True,
                   fallback="keep the last target (its extrapolation rests after one command period)")]
@@ -255,9 +257,8 @@ def realtime_wait_for_conditions(record: bool, scenario) -> list[str]:
     and the setpoints (+1 each for the recorder), so that no period runs before its planner and controller
     exist."""
     sched = layer_specs(dataclasses.replace(scenario, mode="realtime"))
-    r = 1 if record else 0
-    return [f"{PORTS[p].topic}:{len(sched.readers(p, lockstep=False)) + r}"
-            for p in ("cylinder_states", "hydraulics", "planned", "setpoints")]
+    return [f"{PORTS[p].topic}:{len(sched.readers(p, lockstep=False)) + (1 if record and PORTS[p].recorded else 0)}"
+            for p in ("cylinder_states", "planner_rate_states", "hydraulics", "planned", "setpoints")]
 
 
 def wait_for_conditions(record: bool, scenario) -> list[str]:
