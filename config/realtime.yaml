@@ -3,14 +3,12 @@
 # root or CAP_SYS_NICE / CAP_IPC_LOCK and an RLIMIT_RTPRIO / RLIMIT_MEMLOCK that allow it); where not, one
 # warning and the plain scheduler. scripts/run.py --no-rt-profile switches it off.
 profile:
-  # Off by default: measured on this 2-core machine (case 1, real time, scripts/bench_realtime.py and
-  # per-process CPU from /proc), with the profile the actuation and controller processes (SCHED_FIFO 80)
-  # each ran at 95 % of a CPU (the kernel's real-time limit, sched_rt_runtime_us 950000) while the
-  # planner, command node and recorder got 0-6 %: plan stale, ~45 periods lost each second. Without
-  # SCHED_FIFO the same processes take 20-35 % each. The cause was not found in the time (not mlockall,
-  # not the pinning, not Fast DDS's shared-memory transport: each changed nothing). Switch it on here
-  # (enabled: true) or per run (scripts/bench_realtime.py runs both).
-  enabled: false
+  # Measured on this 2-core machine (case 1, real time, 5 s, recorder on, load ~12, per-process CPU from
+  # /proc): with SCHED_FIFO and the SingleThreadedExecutor the actuation and controller processes each ran
+  # at 95 % of a CPU (the kernel's real-time limit) and starved the planner (3.5 % of the periods fresh);
+  # so a node under SCHED_FIFO is spun by the events executor (ehm.nodes.process): 98.3 % fresh and on
+  # time, ~50 % of a CPU each. Without the profile at that load: 0.2 %.
+  enabled: true
   # SCHED_FIFO priority (1..99) per node. The 1 kHz chain (actuation, controller) is on top; the 100 Hz
   # planner and 20 Hz command node run below it, so that they never delay a control period but still
   # preempt the machine's ordinary load (on 2 cores, plain-priority planner/command nodes were starved by

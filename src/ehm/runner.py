@@ -130,9 +130,10 @@ class GraphRun:
 
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
                  domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True,
-                 description: bool = True, rt_profile: bool = True):
+                 description: bool = True, rt_profile: bool | str = True):
         self.name = name
-        #: real-time mode: hand the nodes of PROFILE_NODES the real-time profile (ehm.realtime.profile)
+        #: real-time mode: hand the nodes of PROFILE_NODES the real-time profile (ehm.realtime.profile):
+        #: True the shipped one (config/realtime.yaml), a path another profile file, False none
         self.rt_profile = rt_profile
         self.description = description
         self.mapping = mapping
@@ -214,7 +215,7 @@ class GraphRun:
             if self.profiled(node):
                 from ehm.realtime.profile import PROFILE_ENV
 
-                node_env_ = {**env, PROFILE_ENV: node}
+                node_env_ = {**env, PROFILE_ENV: node if self.rt_profile is True else f"{node}:{self.rt_profile}"}
             self.procs[node] = subprocess.Popen(
                 [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "--params-file", str(f)],
                 stdout=fh, stderr=subprocess.STDOUT, env=node_env_, cwd=str(REPO_ROOT), start_new_session=True,

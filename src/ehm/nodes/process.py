@@ -59,11 +59,18 @@ def _alive(pid: int) -> bool:
 
 def _apply_realtime_profile(node) -> None:
     """The real-time profile the runner handed this process (``EHM_RT_PROFILE``, :mod:`ehm.realtime.profile`),
-    after the node's set-up: one warning where the OS does not permit it, the summary as an info line."""
+    after the node's set-up: one warning where the OS does not permit it, the summary as an info line.
+    Under SCHED_FIFO the node is spun by the events executor."""
     from ehm.realtime.profile import apply_from_environment
 
     log = node.get_logger()
-    apply_from_environment(warn=log.warn, info=log.info)
+    done = apply_from_environment(warn=log.warn, info=log.info)
+    if done is not None and done.fifo_priority and getattr(node, "executor_kind", "") == "single":
+        # measured (case 1, 2 cores): under SCHED_FIFO the SingleThreadedExecutor's wait kept the actuation
+        # and controller processes at 95 % of a CPU each (the kernel's real-time limit), starving the planner
+        # (3.5 % of the periods fresh); the EventsExecutor blocks: 98 % fresh, ~50 % of a CPU each
+        node.executor_kind = "events"
+        log.info("SCHED_FIFO: events executor (the single-threaded one spins under SCHED_FIFO)")
 
 
 def run_node(factory, argv: list[str] | None = None, executor: str = "single") -> int:
