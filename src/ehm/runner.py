@@ -69,7 +69,7 @@ def realtime_wait_for(record: bool, scenario) -> list[str]:
 #: recorder that falls further behind loses its oldest messages, never slows the control loop).
 NICENESS = {"recorder": 10, "description": 10}
 #: Nodes that get the real-time profile (config/realtime.yaml) in real-time mode: the 1 kHz chain and the
-#: layers above it (the CAN bridge node applies its own SCHED_FIFO priority).
+#: layers above it (not in a run over CAN, see GraphRun.profiled).
 PROFILE_NODES = ("actuation", "controller", "planner", "command")
 
 
@@ -215,7 +215,11 @@ class GraphRun:
             if self.profiled(node):
                 from ehm.realtime.profile import PROFILE_ENV
 
+                from ehm.realtime.profile import PRIORITY_CAP_ENV
+
                 node_env_ = {**env, PROFILE_ENV: node if self.rt_profile is True else f"{node}:{self.rt_profile}"}
+                if self.priority_cap() is not None:
+                    node_env_[PRIORITY_CAP_ENV] = str(self.priority_cap())
             self.procs[node] = subprocess.Popen(
                 [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "--params-file", str(f)],
                 stdout=fh, stderr=subprocess.STDOUT, env=node_env_, cwd=str(REPO_ROOT), start_new_session=True,
@@ -223,10 +227,20 @@ class GraphRun:
             fh.close()
 
     def profiled(self, node: str) -> bool:
-        """Whether ``node`` gets the real-time profile: real-time mode, profile on, a node of the chain
-        (not the CAN bridge node in the actuation node's place)."""
-        return (self.rt_profile and self.scenario.mode != "sim" and node in PROFILE_NODES
+        """Whether ``node`` gets the real-time profile: real-time mode, profile on, a node of the chain (not the
+        CAN bridge node, which has its own priority). Over CAN the profile's priorities are capped below the
+        bridge's (:meth:`priority_cap`)."""
+        return (bool(self.rt_profile) and self.scenario.mode != "sim" and node in PROFILE_NODES
                 and not (node == "actuation" and self.scenario.actuation.kind == "can"))
+
+    def priority_cap(self) -> int | None:
+        """Over CAN: the highest priority a profiled node may take, one below the bridge's SCHED_FIFO
+        (actuation.bridge_fifo; the simulated ECU is above it). With the profile's own priorities the
+        planner (60) and controller (80) starved the bridge (40): the ECU lost its heartbeat and the 9 s run
+        stalled past 300 s; on the plain scheduler they were starved themselves (RMS 122 mm)."""
+        if self.scenario.actuation.kind != "can":
+            return None
+        return max(1, int(self.scenario.actuation.bridge_fifo) - 1)
 
     def started(self) -> bool:
         """True once the actuation node has started the run (lockstep: the graph was complete)."""

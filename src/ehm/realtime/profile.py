@@ -215,10 +215,26 @@ def from_environment(env: Mapping[str, str] | None = None) -> tuple[RealtimeProf
     return load_profile(path or DEFAULT_FILE), role
 
 
+#: Environment variable with the highest SCHED_FIFO priority a profile may give (a run over CAN: below the bridge).
+PRIORITY_CAP_ENV = "EHM_RT_PRIORITY_CAP"
+
+
+def capped(profile: RealtimeProfile, cap: int) -> RealtimeProfile:
+    """``profile`` with its priorities scaled into 1..cap, their order kept (the highest becomes ``cap``)."""
+    if not profile.priority or cap >= max(profile.priority.values()):
+        return profile
+    top = max(profile.priority.values())
+    return dataclasses.replace(profile, priority={r: max(1, p * cap // top) for r, p in profile.priority.items()})
+
+
 def apply_from_environment(warn=None, info=None) -> Applied | None:
-    """:func:`apply` with what :func:`from_environment` finds (nothing if the variable is unset)."""
+    """:func:`apply` with what :func:`from_environment` finds (nothing if the variable is unset), its
+    priorities capped by ``EHM_RT_PRIORITY_CAP`` if set."""
     found = from_environment()
     if found is None:
         return None
     profile, role = found
+    cap = os.environ.get(PRIORITY_CAP_ENV, "")
+    if cap.isdigit() and int(cap) >= 1:
+        profile = capped(profile, int(cap))
     return apply(profile, role, warn, info)
