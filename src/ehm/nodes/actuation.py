@@ -64,6 +64,11 @@ class ActuationNode(LayerNode):
                                f"{self.setup.n_ticks} ticks of {self.dt * 1e3:.3g} ms")
 
     _errors = property(lambda self: self.errors)   # rejected commands (the name the tests know)
+    rt_skipped = 0.0   # real time: plant time [s] not simulated to catch up with the wall clock
+
+    def diagnostic_values(self) -> dict:
+        return {"tick": str(self.k), "plant_time_s": f"{self.k * self.dt:.3f}",
+                "realtime_skipped_s": f"{self.rt_skipped:.3f}"}
 
     def stamp(self, k: int) -> int:
         """t_k [ns]: k periods in lockstep, the period clock's t_k in real time."""
@@ -137,6 +142,7 @@ class ActuationNode(LayerNode):
         skipped = self.clock.skipped
         due = self.clock.due(now)
         if self.clock.skipped > skipped:
+            self.rt_skipped = self.clock.skipped * self.dt
             self._log_lost(lambda: f"real time lost: {self.clock.skipped - skipped} periods beyond {MAX_CATCH_UP} "
                                    f"behind not simulated ({self.clock.skipped} so far)")
         timeout_ns = self.options.input_timeout * 1e9

@@ -55,8 +55,14 @@ class ControllerNode(LayerNode):
         self._plans = PlanGate()   # real time: the plans not yet in force
         self._log_invalid, self._log_stale = self.throttled("error", 1.0), self.throttled("error", 1.0)
         self._log_no_plan = self.throttled("info", float("inf"))
+        from ehm.nodes.safety import StepTally
+
+        self.tally = StepTally()   # /diagnostics: neutral ticks by reason, saturation share
         self.start_watchdog()
         self.get_logger().info(f"controller '{self.kind}' ({self.mode} mode) for {self.names}")
+
+    def diagnostic_values(self) -> dict:
+        return {"controller": self.kind, **self.tally.values()}
 
     @property
     def finished(self) -> bool:
@@ -82,6 +88,7 @@ class ControllerNode(LayerNode):
         except ValueError as exc:
             error = str(exc)
         step = self.layer.step(t, meas, self.dt, self.estop, self.options.input_timeout, error)
+        self.tally.add(step)
         if step.neutral == "invalid feedback":
             self._log_invalid(lambda: f"invalid feedback: {step.detail}: valves neutral")
         elif step.neutral == "no plan":

@@ -30,6 +30,9 @@ class NodeOptions:
     dropped with this probability (seeded); real-time mode only (the lockstep needs every message).
     period_record: real time, actuation node: file (npz) for the record of every control period
     (:class:`ehm.realtime.periods.PeriodLog`); empty: none.
+    authorised_publishers: node names (or /ns/name) that may publish on the controller's and the actuation
+    node's inputs besides the node wired to (a test driver or a hardware-in-the-loop tool;
+    :mod:`ehm.nodes.safety`).
     """
 
     executor: str = "single"
@@ -42,6 +45,7 @@ class NodeOptions:
     drop_fraction: float = 0.0
     drop_seed: int = 0
     period_record: str = ""
+    authorised_publishers: tuple[str, ...] = ()
 
     def validate(self):
         if not 0.0 <= self.drop_fraction < 1.0:
