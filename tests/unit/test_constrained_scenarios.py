@@ -28,8 +28,8 @@ def test_square_in_8s_reaches_an_asymmetric_bound_without_violations():
 
 @pytest.mark.slow
 def test_small_pump_budget_binds_and_holds():
-    sc = _sc("arm_square_8s", "C1_pump36", 3.2)
-    rd = run_scenario(sc)
+    sc = _sc("arm_square_8s", "C1_pump36", 10.0)   # the whole square: the first side (to 3.2 s) peaks at
+    rd = run_scenario(sc)                           # 5.55e-4 m³/s, below the 6.0e-4 budget; a later one binds
     r = constraint_report(rd, build.machine_model(sc), sc.planner.pump_flow_max)
     assert r["pump"]["planned_at_budget_time"] > 0.1                 # the budget acts ...
     assert r["violations"] == {"in_force": 0, "machine_velocity": 0, "pump_budget": 0}   # ... and holds
