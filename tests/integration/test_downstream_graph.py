@@ -35,7 +35,7 @@ def test_downstream_arm_graph_equals_offline_loop(tmp_path):
 
 @pytest.mark.timing          # a real-time graph on the wall clock
 def test_downstream_arm_in_real_time_follows_the_plan(tmp_path):
-    """Realtime mode (wall-clock timers): the velocity commands are taken by the actuation node and the arm
+    """Realtime mode (the graph as scripts/run.py starts it): the velocity commands are taken by the actuation node and the arm
     follows the first leg of the square. Margin: on this shared 2-core machine the real-time graph loses
     periods (measured RMS(x − x_p) 0.3 / 2.9–3.7 / 1.7 mm for this variant, 1.7–10 / 17–28 / 6–13 mm for the
     upstream arm_square C1 in the same conditions; the real-time path is issue 14's), so the test asks what the
@@ -44,9 +44,13 @@ def test_downstream_arm_in_real_time_follows_the_plan(tmp_path):
     by about 40 mm)."""
     data = deep_merge(load_scenario_mapping(SCEN / "arm_square_downstream.yaml"), {"duration": 2.5, "mode": "realtime"})
     mapping = expand_variants(data)["C1_downstream"]
-    assert run_inprocess(mapping, tmp_path / "bag", timeout=120)
-    rd = load_run(tmp_path / "bag")
-    modes = {msg.mode for _, _, _, msg in read_messages(tmp_path / "bag", topics={"/ehm/valve_commands"})}
+    from ehm.runner import GraphRun
+
+    # the nodes in their own processes with the real-time profile, as scripts/run.py runs them
+    res = GraphRun("downstream_rt", mapping, tmp_path / "run", description=False).run(timeout=120, show_progress=False)
+    assert res.ok, res
+    rd = load_run(res.bag)
+    modes = {msg.mode for _, _, _, msg in read_messages(res.bag, topics={"/ehm/valve_commands"})}
     assert modes == {"velocity"}
     planned = rd.planned_at(rd.t)
     travel, planned_travel = rd.x[-1] - rd.x[0], planned[-1] - planned[0]

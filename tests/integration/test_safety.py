@@ -230,21 +230,23 @@ def test_a_rogue_valve_command_publisher_is_ignored_in_lockstep():
 
 @pytest.mark.timing          # a real-time graph on the wall clock
 def test_a_rogue_valve_command_publisher_is_ignored_in_real_time():
-    """Real-time case 1: as in lockstep. Detection takes the discovery of the rogue plus one authority check
+    """Real-time case 1 (PID, one process): as in lockstep. Detection takes the discovery of the rogue plus one authority check
     (50 ms); the check of the locked rod starts 0.2 s after the stop was detected."""
     appear, leave = 1.5, 3.5
-    probe, stopped, seen = _run_with_rogue(_case1(5.0, mode="realtime"), appear, leave, timeout=60.0)
+    mapping = _case1(5.0, mode="realtime", controller={"kind": "pid"})   # PID: no /ehm/hydraulics at 1 kHz,
+    probe, stopped, seen = _run_with_rogue(mapping, appear, leave, timeout=60.0)   # a lighter process
     _check_rogue_run(probe, stopped, seen, appear, leave)
 
 
 @pytest.mark.timing          # a real-time graph on the wall clock
 def test_missing_operator_heartbeat_stops_the_machine_in_real_time():
-    """Real-time case 1 with operator.heartbeat_timeout 0.3 s: nothing moves before the first heartbeat;
+    """Real-time case 1 (PID, one process) with operator.heartbeat_timeout 0.3 s: nothing moves before the first heartbeat;
     heartbeats at 20 Hz let it run; 0.6 s without one stop every node (valves neutral, ERROR on
     /diagnostics), and it runs again once they come back. Margin: the stop must hold from 0.3 s + one
     check (20 ms) + 0.1 s of scheduling slack after the last beat."""
     source, timeout = "hb_source", 0.3
-    mapping = _case1(6.0, mode="realtime", operator={"heartbeat_timeout": timeout, "heartbeat_source": source})
+    mapping = _case1(6.0, mode="realtime", operator={"heartbeat_timeout": timeout, "heartbeat_source": source},
+                     controller={"kind": "pid"})   # PID: no /ehm/hydraulics at 1 kHz, a lighter process
     with ros_context() as ctx:
         probe = Probe(ctx)
         nodes = build_graph(mapping, None, context=ctx)
