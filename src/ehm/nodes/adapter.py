@@ -211,7 +211,7 @@ class LayerNode(Node):
     def estop(self) -> bool:
         """Whether the layer is stopped (its e-stop behaviour): the operator's e-stop, a lost heartbeat or a
         publisher without authority on an input (:class:`ehm.nodes.safety.NodeSafety`)."""
-        return self.safety.stops.stopped
+        return self.safety.stopped()
 
     def on_stop_change(self) -> None:
         """Called when the stop reasons change (a node that must act at once overrides it)."""

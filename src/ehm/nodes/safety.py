@@ -125,6 +125,7 @@ class NodeSafety:
                 node.get_logger().warn(f"stopped until the operator heartbeat of "
                                        f"'{op.heartbeat_source}' arrives (timeout {op.heartbeat_timeout:g} s)")
         self.authority = None
+        self._last_authority = -float("inf")
         if node.layer_name in GUARDED_LAYERS:
             guarded = {}
             for spec in node.spec.inputs:
@@ -161,7 +162,19 @@ class NodeSafety:
         now = time.monotonic()
         self.set("heartbeat", self.heartbeat.expired(now), self.heartbeat.detail(now))
 
+    def stopped(self) -> bool:
+        """Whether the node is stopped, with the heartbeat and (at most every AUTHORITY_CHECK s) the
+        authority checked now: the node asks on every tick, so a loss takes effect at the next tick even
+        when the process is too busy to serve the check timers on time."""
+        now = time.monotonic()
+        if self.heartbeat is not None and self.heartbeat.expired(now) != ("heartbeat" in self.stops.held()):
+            self._check_heartbeat()
+        if self.authority is not None and now - self._last_authority >= AUTHORITY_CHECK:
+            self.check_authority()
+        return self.stops.stopped
+
     def check_authority(self) -> None:
+        self._last_authority = time.monotonic()
         if self.authority.check():
             detail = self.authority.detail()
             self.set("authority", bool(detail), detail + " (its messages ignored)" if detail else "")
