@@ -103,7 +103,7 @@ def test_teleop_in_real_time_moves_the_tool_forward():
                                                         m.pose.position.x, m.pose.position.z)), qos())
         drv.create_subscription(PoseStamped, TOPICS["ee_desired"],
                                 lambda m: desired.append((m.pose.position.x, m.pose.position.z)), qos())
-        ex = make_executor("events", context=ctx)   # real time in one process (graph_executor)
+        ex = make_executor("single", context=ctx)
         for n in [*nodes.values(), drv]:
             ex.add_node(n)
 

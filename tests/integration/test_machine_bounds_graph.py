@@ -74,7 +74,7 @@ def test_live_limits_in_real_time():
                                 lambda m: planned.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
                                                           np.array(m.velocity_min),
                                                           np.array(m.velocity_max), np.array(m.velocity))), qos())
-        ex = make_executor("events", context=ctx)   # real time in one process (graph_executor)
+        ex = make_executor("single", context=ctx)
         for n in [*nodes.values(), drv]:
             ex.add_node(n)
 

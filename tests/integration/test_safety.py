@@ -18,7 +18,7 @@ import pytest
 import rclpy
 
 from ehm.nodes.common import TOPICS, make_executor, qos, time_to_ns
-from ehm.nodes.inprocess import build_graph, graph_executor
+from ehm.nodes.inprocess import build_graph
 from ehm.nodes.qos import latched_qos
 from ehm.sim.scenario import deep_merge, load_scenario_mapping
 from ros_helpers import ros_context, spin_until
@@ -81,19 +81,6 @@ class Rogue:
 
     def send(self, ns: int) -> None:
         self.pub.publish(self._msg(ns))
-
-
-class GraphSpin:
-    """An executor whose spin_once is the actuation node's period loop (real time in one process)."""
-
-    def __init__(self, ex, actuation):
-        self.ex, self.act = ex, actuation
-
-    def spin_once(self, timeout_sec=None):
-        self.act.spin_once(self.ex)
-
-    def __getattr__(self, name):
-        return getattr(self.ex, name)
 
 
 def _levels(statuses) -> set[int]:
@@ -164,14 +151,14 @@ def _run_with_rogue(mapping: dict, appear_s: float, leave_s: float, timeout: flo
         probe = Probe(ctx)
         nodes = build_graph(mapping, None, context=ctx)
         act = nodes["actuation"]
-        ex = make_executor(graph_executor(nodes), context=ctx)
+        ex = make_executor("single", context=ctx)
         for n in [*nodes.values(), probe.node]:
             ex.add_node(n)
         rogue, gone, stopped, seen, last_ns = None, False, [], set(), -1
         t_end = time.monotonic() + timeout
         try:
             while not act.done and time.monotonic() < t_end:
-                act.spin_once(ex)   # real time: the actuation node's period loop; lockstep: one spin_once
+                ex.spin_once(timeout_sec=0.01)
                 if not probe.x:
                     continue
                 ns = probe.x[-1][0] - probe.x[0][0]   # since the first state (real time: wall-clock stamps)
@@ -250,7 +237,7 @@ def test_missing_operator_heartbeat_stops_the_machine_in_real_time():
     with ros_context() as ctx:
         probe = Probe(ctx)
         nodes = build_graph(mapping, None, context=ctx)
-        ex = GraphSpin(make_executor(graph_executor(nodes), context=ctx), nodes["actuation"])
+        ex = make_executor("single", context=ctx)
         for n in [*nodes.values(), probe.node]:
             ex.add_node(n)
         layers = ("command", "planner", "controller", "actuation")
@@ -270,18 +257,15 @@ def test_missing_operator_heartbeat_stops_the_machine_in_real_time():
             beat_for(1.5)
             assert not any(nodes[n].estop for n in layers), "still stopped with heartbeats at 20 Hz"
             t_last = time.monotonic()
-            # the states stepped after the latest the stop must hold, by their stamps (wall-clock t_k of the
-            # period; the time a state reaches this probe can lag behind under load)
-            stop_from_ns = time.time_ns() + int((timeout + 0.02 + 0.1) * 1e9)
+            stop_from = t_last + timeout + 0.02 + 0.1
+            n_x = len(probe.x)
 
-            def tail():     # from LOCK_STATES after that on
-                after = [v for ns, _, v, _ in probe.x if ns > stop_from_ns]
+            def tail():     # the states from LOCK_STATES after the latest the stop must hold
+                after = [v for _, _, v, w in probe.x[n_x:] if w > stop_from]
                 return after[LOCK_STATES:]
 
             spin_until(ex, lambda: len(tail()) >= 100, 10.0)   # no heartbeat: ≥ 0.8 s of wall time
-            now = time.monotonic()
-            assert all(nodes[n].estop for n in layers), ("not stopped without heartbeats", now - t_last, {
-                n: (nodes[n].safety.stops.held(), now - (nodes[n].safety.heartbeat.last or 0)) for n in layers})
+            assert all(nodes[n].estop for n in layers), "not stopped without heartbeats"
             x_tail = tail()
             n_u = len(probe.u)
             beat_for(1.0)

@@ -36,9 +36,6 @@ DEAD_BATCH = 10
 MAX_CATCH_UP = 5
 #: Longest the real-time spin loop waits in the executor before it looks at the clock again [s].
 MAX_WAIT = 0.02
-#: Share of a control period the spin loop serves the executor after stepping the periods due, also when
-#: behind (one callback per step starved the other nodes of an in-process graph: 109 of 3000 states).
-SERVE_FRACTION = 0.5
 
 
 class ActuationNode(LayerNode):
@@ -124,7 +121,7 @@ class ActuationNode(LayerNode):
     def spin_once(self, executor) -> None:
         """The process's spin loop (:func:`ehm.nodes.process.run_node`). Real time: serve the executor
         until the next period is due (at most MAX_WAIT), then step every period due and serve the executor
-        for SERVE_FRACTION of a period (its other work is served even when behind). Lockstep: one spin_once."""
+        once more without waiting (its other work is served even when behind). Lockstep: one spin_once."""
         if self.lockstep or self.finished or self.done:
             executor.spin_once(timeout_sec=0.05)
             return
@@ -137,12 +134,7 @@ class ActuationNode(LayerNode):
             executor.spin_once(timeout_sec=min(wait / 1e9, MAX_WAIT))
             return
         self._realtime_step()
-        # then serve the executor for part of a period even when behind: what the periods just published
-        # is the work of the process's other nodes (in-process graphs) and the next command
-        end = time.time_ns() + SERVE_FRACTION * self.setup.period_ns
         executor.spin_once(timeout_sec=0.0)
-        while time.time_ns() < end:
-            executor.spin_once(timeout_sec=0.0)
 
     def _realtime_step(self) -> None:
         """Step the plant over every period due, each with the freshest valid command and its own state."""

@@ -57,18 +57,9 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     return nodes
 
 
-def graph_executor(nodes: dict) -> str:
-    """The executor an in-process graph is spun with by default: "events" in real time (rclpy's events
-    executor serves the 1 kHz callbacks of all nodes of the process; with the single-threaded one, whose
-    wait set is rebuilt for every callback, case 1 recorded 1287 of 3000 states and did not track),
-    "single" in lockstep (either gives the same bits)."""
-    return "single" if nodes["actuation"].lockstep else "events"
-
-
-def spin_graph(nodes: dict, executor: str | None = None, context=None, timeout: float = 600.0) -> bool:
-    """Spin all nodes until the actuation node is done; returns False on timeout. ``executor``: "single"
-    | "events" (default: :func:`graph_executor`)."""
-    ex = make_executor(executor or graph_executor(nodes), context=context)
+def spin_graph(nodes: dict, executor: str = "single", context=None, timeout: float = 600.0) -> bool:
+    """Spin all nodes until the actuation node is done; returns False on timeout."""
+    ex = make_executor(executor, context=context)
     for n in nodes.values():
         ex.add_node(n)
     deadline = time.monotonic() + timeout
@@ -92,7 +83,7 @@ def spin_graph(nodes: dict, executor: str | None = None, context=None, timeout: 
     return ok
 
 
-def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str | None = None,
+def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str = "single",
                   timeout: float = 600.0, node_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
                   run_name: str = "", description: bool = False) -> bool:
     """Init rclpy, run the graph of one scenario run in this process, shut down. True if it completed."""
