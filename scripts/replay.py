@@ -49,6 +49,10 @@ def main(argv=None) -> int:
     ap.add_argument("--clock", action="store_true", help="also publish the recorded /clock")
     ap.add_argument("--loop", action="store_true", help="repeat until Ctrl-C")
     ap.add_argument("--start-delay", type=float, default=0.5, help="wait for subscribers to match [s]")
+    ap.add_argument("--wait-for-subscribers", type=int, default=0, metavar="N",
+                    help="before the first message, wait until every replayed topic has N subscribers "
+                         "(at most --wait-timeout; then exit code 3)")
+    ap.add_argument("--wait-timeout", type=float, default=60.0, help="longest wait for the subscribers [s]")
     a = ap.parse_args(argv)
     if not a.rate > 0:
         print("[replay] error: --rate must be > 0", file=sys.stderr)
@@ -81,6 +85,14 @@ def main(argv=None) -> int:
                     for c in conns}
             end = time.monotonic() + a.start_delay
             while time.monotonic() < end:
+                rclpy.spin_once(node, timeout_sec=0.05)
+            end = time.monotonic() + a.wait_timeout
+            while any(p.get_subscription_count() < a.wait_for_subscribers for p in pubs.values()):
+                if time.monotonic() > end:
+                    missing = [t for t, p in pubs.items() if p.get_subscription_count() < a.wait_for_subscribers]
+                    print(f"[replay] error: fewer than {a.wait_for_subscribers} subscribers on {missing} "
+                          f"after {a.wait_timeout:g} s", file=sys.stderr)
+                    return 3
                 rclpy.spin_once(node, timeout_sec=0.05)
             while True:
                 t_bag0, t_wall0 = None, time.monotonic()

@@ -32,7 +32,6 @@ def _script(*args, timeout=180, **kw):
 
 
 @pytest.mark.timing          # the replay runs at 4x on the wall clock while a subscriber counts
-@pytest.mark.slow   # failed in the fresh-clone CI serial phase of 2026-12-19 after the merges (not diagnosed yet)
 def test_run_analyze_replay(tmp_path):
     out = tmp_path / "c1"
     r = _script(ROOT / "scripts" / "run.py", ROOT / "config/scenarios/case1_constrained.yaml", "--duration", "1.5",
@@ -50,7 +49,9 @@ def test_run_analyze_replay(tmp_path):
     assert res["case"] == "constrained" and res["runs"]["c1"]["bound_violations"] == 0
     assert (tmp_path / "ana" / "fig5_3_constrained_c1.png").stat().st_size > 10_000
 
-    # replay the setpoints at 4x while a subscriber counts them
+    # replay the setpoints at 4x while a subscriber counts them; the replay starts once the listener has
+    # matched (the 30 setpoints take 0.375 s at 4x: in a fresh-clone CI run the fixed 0.5 s start delay
+    # ended before discovery on a loaded machine and the listener got 0 of 30)
     import rclpy
     from sensor_msgs.msg import JointState
 
@@ -59,7 +60,7 @@ def test_run_analyze_replay(tmp_path):
     got = []
     node.create_subscription(JointState, "/ehm/setpoints", got.append, 100)
     p = subprocess.Popen([PY, str(ROOT / "scripts" / "replay.py"), str(out), "--topics", "/ehm/setpoints",
-                          "--rate", "4"], env=node_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                          "--rate", "4", "--wait-for-subscribers", "1"], env=node_env(), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 60
         while p.poll() is None and time.monotonic() < deadline:
