@@ -1,10 +1,13 @@
 """The simulated ECU in its own process (python -m ehm.hardware.ecu) on the loopback bus, driven by the
 bridge core in real time playing the controller's role. Wall-clock dependent: marked ``realtime``.
 
-Physical oracle: at a constant opening the rig reaches a steady rod speed that does not depend on when the
-command started; the ECU integrates the plant with the scenario's fixed period, so the decoded steady speed
-must equal an offline run of the same plant (1 % margin: the speed varies by < 0.1 % over the window
-offline; the rest covers the DBC's 0.1 mm/s resolution and one period of command timing). That test checks
+Physical oracle: at a constant opening the rod speed is a function of the time since the command started
+(the ECU integrates the plant with the scenario's fixed period), so each decoded speed must equal an offline
+run of the same plant at the same time since the start (1 % margin on the window's mean). The rig "as built"
+(heavier, more friction and leakage) is still settling in the window (its speed falls by 0.75 % over it):
+the comparison is time-aligned, and its premise is that an uncertainty of the command's start of
+START_UNCERTAINTY (the ECU's receive latency, a few periods) moves the offline window's mean speed by < 0.1 %;
+the rest of the margin covers the DBC's 0.1 mm/s resolution. That test checks
 the data path, not the watchdogs: it widens the timeouts tenfold so that a scheduling stall of this process
 on a loaded machine is not a fault. The killed-ECU test asserts the real latency with the shipped
 timeouts (``serial``).
@@ -30,21 +33,28 @@ pytestmark = pytest.mark.realtime
 U = 0.25
 #: Timeouts ten times the shipped ones (data-path test only).
 WIDE = {"timeouts": {"command": 0.5, "sensor": 0.2, "ecu_status": 0.4, "heartbeat": 0.4}}
-#: Window of the steady-speed comparison [s after the command started].
+#: Window of the speed comparison [s after the command started].
 WINDOW = (0.35, 0.55)
+#: Uncertainty [s] of when the ECU applied the command relative to the bridge's "valves live" (20 periods).
+START_UNCERTAINTY = 0.02
 
 
 def offline_speed():
+    """(t [s] since the command started, rod speed [m/s]) of an offline run of the plant up to the window's end."""
     sc = scenario_from_mapping(load_yaml(RIG_SCENARIO))
     plant = build.build_plant(sc.plant)
     dt = sc.rates.control_period
-    v = []
-    for k in range(int(WINDOW[1] / dt)):
+    t, v = [], []
+    for k in range(int((WINDOW[1] + START_UNCERTAINTY) / dt) + 1):
         plant.step([U], dt)
-        if (k + 1) * dt >= WINDOW[0]:
-            v.append(plant.true_state().velocity)
-    assert np.ptp(v) < 1e-3 * abs(np.mean(v))      # steady over the window (the premise of the oracle)
-    return float(np.mean(v))
+        t.append((k + 1) * dt)
+        v.append(plant.true_state().velocity)
+    t, v = np.array(t), np.array(v)
+    mean = float(np.mean(v[(t >= WINDOW[0]) & (t <= WINDOW[1])]))
+    for shift in (-START_UNCERTAINTY, START_UNCERTAINTY):   # the premise of the time-aligned oracle
+        shifted = np.mean(v[(t >= WINDOW[0] + shift) & (t <= WINDOW[1] + shift)])
+        assert abs(shifted - mean) < 1e-3 * abs(mean), (shift, shifted, mean)
+    return t, v
 
 
 @pytest.fixture
@@ -90,7 +100,6 @@ class Phases:
         return time.monotonic() - self._mono_live >= self.hold
 
 
-@pytest.mark.slow   # failed in the fresh-clone CI serial phase of 2026-12-19 after the merges (not diagnosed yet)
 def test_ecu_process_moves_the_plant_and_sensors_decode(ecu_process, tmp_path):
     channel, start = ecu_process
     proc = start("--duration", "30", "--stats", str(tmp_path / "stats.json"), "--can-overrides", json.dumps(WIDE))
@@ -105,10 +114,12 @@ def test_ecu_process_moves_the_plant_and_sensors_decode(ecu_process, tmp_path):
     finally:
         bridge.close()
     x0 = next(s.measurement.position[0] for s in samples if s.stamp >= ph.wall_live)
-    speeds = [s.measurement.velocity[0] for s in samples
-              if WINDOW[0] + 0.01 <= s.stamp - ph.wall_live <= WINDOW[1]]
+    window = [s for s in samples if WINDOW[0] + 0.01 <= s.stamp - ph.wall_live <= WINDOW[1]]
+    speeds = [s.measurement.velocity[0] for s in window]
     assert len(speeds) >= 10        # 200 at 1 kHz; a starved ECU sends fewer frames, the speed stays exact
-    assert np.mean(speeds) == pytest.approx(offline_speed(), rel=0.01)
+    t_off, v_off = offline_speed()
+    expected = np.interp([s.stamp - ph.wall_live for s in window], t_off, v_off)
+    assert np.mean(speeds) == pytest.approx(float(np.mean(expected)), rel=0.01)
     assert m.position[0] - x0 > 0.5 * np.mean(speeds) * WINDOW[1]      # it moved out
     assert 1.0e5 < m.head_pressure[0] < 1.0e7 and np.isfinite(m.rod_pressure[0])
     assert m.supply_pressure == pytest.approx(1e7, abs=600)
