@@ -257,11 +257,12 @@ def test_missing_operator_heartbeat_stops_the_machine_in_real_time():
             beat_for(1.5)
             assert not any(nodes[n].estop for n in layers), "still stopped with heartbeats at 20 Hz"
             t_last = time.monotonic()
-            stop_from = t_last + timeout + 0.02 + 0.1
-            n_x = len(probe.x)
+            # the states stepped after the latest the stop must hold, by their stamps (real time: the wall
+            # clock when the state was published; the time it reaches this probe can lag behind under load)
+            stop_from_ns = time.time_ns() + int((timeout + 0.02 + 0.1) * 1e9)
 
-            def tail():     # the states from LOCK_STATES after the latest the stop must hold
-                after = [v for _, _, v, w in probe.x[n_x:] if w > stop_from]
+            def tail():     # from LOCK_STATES after that on
+                after = [v for ns, _, v, _ in probe.x if ns > stop_from_ns]
                 return after[LOCK_STATES:]
 
             spin_until(ex, lambda: len(tail()) >= 100, 10.0)   # no heartbeat: ≥ 0.8 s of wall time
