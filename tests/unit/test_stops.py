@@ -76,3 +76,28 @@ def test_operator_config_is_validated():
         scenario_from_mapping(_mapping(heartbeat_timeout=-0.1))
     with pytest.raises(ConfigError, match="heartbeat_source"):
         scenario_from_mapping(_mapping(heartbeat_timeout=0.3, heartbeat_source=""))
+
+
+def test_authority_watch_waits_for_unknown_node_names(monkeypatch):
+    """At start-up the graph reports a publisher before its node's name (Fast DDS: _NODE_NAME_UNKNOWN_):
+    it is not judged until its name is known (a fresh-clone CI run stopped a whole lockstep run on it), and
+    counts as a rogue once it stays unknown past the grace period."""
+    from types import SimpleNamespace
+
+    import ehm.nodes.safety as safety
+
+    pubs = {"/t": [SimpleNamespace(node_name=safety.UNKNOWN_NAME, node_namespace="_NODE_NAMESPACE_UNKNOWN_")]}
+    node = SimpleNamespace(count_publishers=lambda t: len(pubs[t]), get_publishers_info_by_topic=lambda t: pubs[t])
+    clock = [100.0]
+    monkeypatch.setattr(safety.time, "monotonic", lambda: clock[0])
+    w = safety.AuthorityWatch(node, {"/t": ("controller",)})
+    assert not w.check() and w.rogues == {}, "an unknown name is not judged at once"
+    pubs["/t"] = [SimpleNamespace(node_name="controller", node_namespace="/")]   # same count, name resolved
+    clock[0] += 0.1
+    assert not w.check() and w.rogues == {}
+    pubs["/t"].append(SimpleNamespace(node_name="rogue", node_namespace="/"))
+    assert w.check() and w.rogues == {"/t": ["/rogue"]}
+    pubs["/t"] = [SimpleNamespace(node_name=safety.UNKNOWN_NAME, node_namespace="_NODE_NAMESPACE_UNKNOWN_")]
+    assert w.check() and w.rogues == {}, "the rogue left; the unknown one is pending"
+    clock[0] += safety.UNKNOWN_NAME_GRACE + 0.1
+    assert w.check() and w.rogues == {"/t": ["_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"]}

@@ -29,6 +29,10 @@ HEARTBEAT_CHECK = 0.02
 AUTHORITY_CHECK = 0.05
 #: Wall period [s] of the periodic /diagnostics status.
 DIAGNOSTICS_PERIOD = 1.0
+#: Node name the graph reports for a publisher whose node is not discovered yet.
+UNKNOWN_NAME = "_NODE_NAME_UNKNOWN_"
+#: Longest a publisher with an unknown node name is not judged [s wall] (then it counts as a rogue).
+UNKNOWN_NAME_GRACE = 2.0
 #: Layers whose inputs are guarded by the authority watch (the 1 kHz chain to the valves).
 GUARDED_LAYERS = ("controller", "actuation")
 
@@ -53,16 +57,30 @@ class AuthorityWatch:
         self.node, self.guarded = node, dict(guarded)
         self._counts: dict[str, int] = {}
         self._rogues: dict[str, list[str]] = {}
+        self._unknown_since: dict[str, float] = {}
 
     def check(self) -> bool:
         changed = False
+        now = time.monotonic()
         for topic, allowed in self.guarded.items():
             n = self.node.count_publishers(topic)
-            if self._counts.get(topic) == n:
+            if self._counts.get(topic) == n and topic not in self._unknown_since:
                 continue
             self._counts[topic] = n
             infos = self.node.get_publishers_info_by_topic(topic)
-            rogues = rogue_publishers(((i.node_name, i.node_namespace) for i in infos), allowed)
+            # an endpoint is discovered before its node's name (Fast DDS: "_NODE_NAME_UNKNOWN_" for a
+            # moment at start-up): not judged until the name is known, for at most UNKNOWN_NAME_GRACE
+            named = [(i.node_name, i.node_namespace) for i in infos if i.node_name != UNKNOWN_NAME]
+            if len(named) < len(infos):
+                since = self._unknown_since.setdefault(topic, now)
+                if now - since < UNKNOWN_NAME_GRACE:
+                    infos_judged = named
+                else:
+                    infos_judged = [(i.node_name, i.node_namespace) for i in infos]
+            else:
+                self._unknown_since.pop(topic, None)
+                infos_judged = named
+            rogues = rogue_publishers(infos_judged, allowed)
             if rogues != self._rogues.get(topic, []):
                 self._rogues[topic] = rogues
                 changed = True
