@@ -16,7 +16,9 @@ import pytest
 from ehm.runner import GraphRun
 from ehm.sim.scenario import deep_merge, expand_variants, load_scenario_mapping
 
-pytestmark = [pytest.mark.ros]
+# timing: two whole lockstep runs through the runner; under the parallel phase's load the one-host run's
+# recorder once closed 326 messages short of the 5123 (the run's end waits 2 s for its acknowledgements)
+pytestmark = [pytest.mark.ros, pytest.mark.timing]
 ROOT = Path(__file__).resolve().parents[2]
 #: Nodes of each host.
 HOST_A = ("controller", "actuation")
