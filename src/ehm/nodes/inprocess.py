@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Mapping, Optional
 
 from ehm.nodes.common import make_executor, parameter_overrides
-from ehm.sim.schedule import wait_for_conditions
+from ehm.sim.schedule import realtime_wait_for_conditions, wait_for_conditions
 from ehm.sim.scenario import resolve_scenario, scenario_from_mapping
 
 
@@ -48,7 +48,9 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     for name, cls in classes.items():
         opts = {**common, **extra.get(name, {})}
         if name == "actuation":
-            opts.setdefault("wait_for", wait_for_conditions(record is not None, scenario_from_mapping(mapping)))
+            sc = scenario_from_mapping(mapping)
+            conditions = wait_for_conditions if sc.mode == "sim" else realtime_wait_for_conditions
+            opts.setdefault("wait_for", conditions(record is not None, sc))
             opts.setdefault("settle_time", 0.2)
         cfg = {"scenario": dict(mapping), "node": opts}
         nodes[name] = cls(context=context, parameter_overrides=parameter_overrides(cfg))
@@ -64,7 +66,7 @@ def spin_graph(nodes: dict, executor: str = "single", context=None, timeout: flo
     ok = True
     try:
         while not nodes["actuation"].done:
-            ex.spin_once(timeout_sec=0.05)
+            nodes["actuation"].spin_once(ex)   # real time: the actuation node's period loop
             if time.monotonic() > deadline:
                 ok = False
                 break
