@@ -7,8 +7,10 @@ For each run of a scenario (its variants, or the scenario itself) the runner
 2. starts the command, planner, controller, actuation and recorder nodes as separate processes
    (``python -m ehm.nodes.<node> --ros-args --params-file ...``), logs in ``<out>/logs/``;
 3. shows progress (sim time / total) from the actuation node's progress lines;
-4. when the actuation node has finished the run, lets the recorder drain, then stops every node with
-   SIGINT (SIGKILL after a grace period); on Ctrl-C it stops everything the same way;
+4. when the actuation node has finished the run, stops every node with SIGINT (SIGKILL after a grace
+   period), the recorder last: each producer first waits until its subscribers acknowledged what it
+   published, so the bag is complete even when the recorder is behind; on Ctrl-C it stops everything the
+   same way;
 5. reports any node that died, and returns non-zero if one did.
 
 No ROS import here (the nodes are child processes).
@@ -32,6 +34,7 @@ from ehm.config import REPO_ROOT
 from ehm.nodes import PROGRESS_PREFIX, SUPERVISOR_ENV  # noqa: F401 (PROGRESS_PREFIX: public here too)
 from ehm.rosparams import params_file
 from ehm.sim.scenario import expand_variants, load_scenario_mapping, resolve_scenario, scenario_from_mapping
+from ehm.nodes.topics import TOOL_READS
 from ehm.sim.schedule import wait_for_conditions  # noqa: F401 (derived from the schedule; public here too)
 
 NODES = ("recorder", "command", "planner", "controller", "actuation")
@@ -188,8 +191,12 @@ class GraphRun:
                        "run": {"name": self.name, "scenario": self.resolved}}   # the bag's run record
             else:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
-                if node == "actuation" and self.scenario.mode == "sim":
-                    opts.setdefault("wait_for", wait_for_conditions(self.record, self.scenario))
+                if node in NODES and self.scenario.mode == "sim":
+                    # the actuation node starts the lockstep on these; every layer node also waits for its
+                    # own publishers to have matched them before its first output (LayerNode._first_act)
+                    tools = TOOL_NODES if self.description else ()
+                    opts.setdefault("wait_for", wait_for_conditions(
+                        self.record, self.scenario, [p for t in tools for p in TOOL_READS[t]]))
                 elif node == "actuation" and self.scenario.actuation.kind == "can":
                     opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario))
                 cfg = {"scenario": self.resolved, "node": opts}
@@ -261,17 +268,29 @@ class GraphRun:
         return 0.0
 
     def stop(self, grace: float = 5.0) -> None:
-        for node, p in self.procs.items():
+        """Stop every node with SIGINT, the recorder last: each producer waits at its shutdown until its
+        subscribers acknowledged what it published (``process.SHUTDOWN_ACK_TIMEOUT``), so the recorder,
+        stopped only once they are gone, takes every message of the run in its final poll. A node still
+        running ``grace`` [s] after its SIGINT is killed (SIGKILL) and listed in ``hung_at_stop``."""
+        first = [n for n in self.procs if n != "recorder"]
+        self._stop_group(first, grace)
+        self._stop_group([n for n in self.procs if n not in first], grace)
+
+    def _stop_group(self, nodes: list[str], grace: float) -> None:
+        for node in nodes:
+            p = self.procs[node]
             if p.poll() is None:
                 try:
                     os.killpg(p.pid, signal.SIGINT)
                 except ProcessLookupError:
                     pass
         deadline = time.monotonic() + grace
-        for p in self.procs.values():
+        for node in nodes:
+            p = self.procs[node]
             while p.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.02)
-        for node, p in self.procs.items():
+        for node in nodes:
+            p = self.procs[node]
             if p.poll() is None:
                 self.hung_at_stop.append(node)
                 try:

@@ -16,11 +16,13 @@ import pytest
 from ehm.runner import GraphRun
 from ehm.sim.scenario import deep_merge, expand_variants, load_scenario_mapping
 
-# timing: two whole lockstep runs through the runner; under the parallel phase's load the one-host run's
-# recorder once closed 326 messages short of the 5123 (the run's end waits 2 s for its acknowledgements)
-# slow (out of the default run): the runner's one-host lockstep bag came 20 and 326 messages short of 5123 in
-# 2 of 4 fresh-clone runs (the run's end waits 2 s for the recorder's acknowledgements): a runner issue
-pytestmark = [pytest.mark.ros, pytest.mark.timing, pytest.mark.slow]
+# timing: two whole lockstep runs through the runner (serial phase). It was slow for a while: the runner's
+# one-host bag came 20 messages short (all of /ehm/setpoints) in 2 of 4 fresh-clone runs. Cause: the
+# description node reads the planner-rate states without being counted in the lockstep's start conditions,
+# so the actuation node started while the command node had not matched yet; state 0 was lost for it and the
+# chain stalled 2 s (command node presumed dead). Fixed by exact counts (Schedule.wait_for extra_readers)
+# and by each node waiting for its own publishers to match before its first output (LayerNode._first_act).
+pytestmark = [pytest.mark.ros, pytest.mark.timing]
 ROOT = Path(__file__).resolve().parents[2]
 #: Nodes of each host.
 HOST_A = ("controller", "actuation")

@@ -61,6 +61,23 @@ def test_wait_for_counts_every_reader_of_every_published_topic(mapping, record):
     assert _counts(layer_specs(sc).wait_for(record)) == want
 
 
+def test_wait_for_counts_the_readers_outside_the_schedule():
+    """The description node reads the planner-rate states and the desired tool pose: each such reader adds
+    one to its topic's count (an uncounted reader would fill the count of a layer not yet matched: the
+    fresh-clone run in which the command node missed state 0 and the lockstep stalled 2 s)."""
+    from ehm.nodes.topics import TOOL_READS
+
+    sc = scenario_from_mapping(deep_merge(CASE1, {"mode": "sim"}))
+    base = _counts(layer_specs(sc).wait_for(False))
+    more = _counts(layer_specs(sc).wait_for(False, TOOL_READS["description"]))
+    assert more["/ehm/cylinder_states/planner_rate"] == base["/ehm/cylinder_states/planner_rate"] + 1 == 3
+    assert more["/ehm/end_effector/desired"] == base.get("/ehm/end_effector/desired", 0) + 1
+    read = ("/ehm/cylinder_states/planner_rate", "/ehm/end_effector/desired")
+    assert {k: v for k, v in more.items() if k not in read} == {k: v for k, v in base.items() if k not in read}
+    with pytest.raises(ValueError, match="unknown port"):
+        layer_specs(sc).wait_for(False, ["cylinder_state"])
+
+
 def test_reads_pressures_from_the_controller_class_without_building_it():
     assert reads_pressures("arc") and reads_pressures("drc")
     assert not reads_pressures("open_loop") and not reads_pressures("pid")

@@ -17,6 +17,7 @@ from rclpy.node import Node
 
 from ehm.nodes.graph import node_setup
 from ehm.nodes.params import node_config, node_kwargs
+from ehm.nodes.process import stop_requested
 from ehm.nodes.qos import control_publisher, control_subscription, decimated_subscription, latched_qos, qos
 from ehm.nodes.topics import TOPICS
 from ehm.nodes.wiring import MESSAGES, QOS_CLASS
@@ -24,6 +25,8 @@ from ehm.sim.ticking import LayerTicker
 
 #: Wall period [s] of the lockstep watchdog (declares overdue inputs dead after node.lockstep_timeout).
 WATCH_PERIOD = 0.02
+#: Poll period [s] of the lockstep start's wait for a node's publishers to match their readers.
+MATCH_POLL = 0.002
 #: Sentinel of a rejected message: the converter failed, nothing is filed.
 REJECTED = object()
 
@@ -52,8 +55,9 @@ class LayerNode(Node):
 
         self.safety = NodeSafety(self)   # latched e-stop, heartbeat, authority, /diagnostics
         self.live_parameters(*watchdog_parameters(self))
-        self.ticker = LayerTicker(self.spec, self.setup.n_ticks, self.options.lockstep_timeout, self.act,
+        self.ticker = LayerTicker(self.spec, self.setup.n_ticks, self.options.lockstep_timeout, self._first_act,
                                   self.on_dead) if self.lockstep else None
+        self._port_publishers: dict[str, Any] = {}   # topic -> the rclpy publisher of a port
         #: realtime: the latest accepted value of every input
         self.latest: dict[str, Any] = {}
 
@@ -61,8 +65,42 @@ class LayerNode(Node):
     def publisher(self, port: str):
         cls = QOS_CLASS.get(port)
         if cls == "control":
-            return control_publisher(self, MESSAGES[port], TOPICS[port], self.options)
-        return self.create_publisher(MESSAGES[port], TOPICS[port], self._qos(cls))
+            pub = control_publisher(self, MESSAGES[port], TOPICS[port], self.options)
+        else:
+            pub = self.create_publisher(MESSAGES[port], TOPICS[port], self._qos(cls))
+        self._port_publishers[TOPICS[port]] = getattr(pub, "_pub", pub)
+        return pub
+
+    def unmatched_outputs(self) -> list[str]:
+        """The ``node.wait_for`` conditions ("topic:count") on this node's own publishers that do not hold
+        yet: fewer subscriptions *matched with that publisher* than counted. The graph may already list a
+        subscription (discovery of its participant) before this publisher has matched it; a message
+        published in between is lost for that reader (volatile durability) — a recorder's bag starts short."""
+        out = []
+        for w in self.options.wait_for:
+            topic, _, count = w.rpartition(":")
+            pub = self._port_publishers.get(topic)
+            if pub is not None and pub.get_subscription_count() < int(count):
+                out.append(w)
+        return out
+
+    def _first_act(self, k: int, inputs: dict) -> None:
+        """Lockstep: before this node's first output, wait (bounded by ``node.startup_timeout``, polling
+        every ``MATCH_POLL`` s) until its publishers have matched their readers (:meth:`unmatched_outputs`),
+        then act; later ticks go straight to :meth:`act`."""
+        t0 = time.monotonic()
+        deadline = t0 + self.options.startup_timeout
+        first = self.unmatched_outputs()
+        while (missing := self.unmatched_outputs()) and time.monotonic() < deadline and not stop_requested():
+            time.sleep(MATCH_POLL)
+        if first and not missing:
+            self.get_logger().info(f"publishers matched their readers {time.monotonic() - t0:.3f} s after "
+                                   f"the first input ({first} were not yet)")
+        if missing:
+            self.get_logger().error(f"publishers not matched with their readers after "
+                                    f"{self.options.startup_timeout} s: {missing}; going on")
+        self.ticker.act = self.act
+        self.act(k, inputs)
 
     def subscribe(self, port: str, callback: Callable, accept: Callable[[int], bool] | None = None):
         """Subscribe ``callback(msg)`` to a port; with ``accept(stamp_ns)`` only those messages are
@@ -263,7 +301,7 @@ class StartGate:
             topic, _, count = w.rpartition(":")
             if self.node.count_subscribers(topic) < int(count):
                 return False
-        return True
+        return not self.node.unmatched_outputs()
 
     def poll(self) -> bool:
         """True once started (the call that starts returns False: nothing else to do on it)."""

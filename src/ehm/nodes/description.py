@@ -25,6 +25,7 @@ import sys
 
 from rclpy.node import Node
 
+from ehm.nodes.topics import TOOL_READS
 from ehm.nodes.common import (TOPICS, decimated_subscription, header, node_config, node_kwargs, qos, run_node,
                               time_to_ns)
 from ehm.nodes.graph import node_setup
@@ -106,9 +107,9 @@ class DescriptionNode(Node):
         self.pub_static.publish(TFMessage(transforms=[transform_msg(0, t) for t in self.view.tree.static_transforms()]))
         opts = self.setup.options
         # the planner-tick states (100 Hz, lockstep and real time): no reader more on the 1 kHz chain topic
-        decimated_subscription(self, JointState, TOPICS["planner_rate_states"], self._on_state, opts,
-                               self.view.wants_state)
-        self.create_subscription(PoseStamped, TOPICS["ee_desired"], self._on_desired, qos(10))
+        states, desired = TOOL_READS["description"]   # the runner counts these readers at the lockstep start
+        decimated_subscription(self, JointState, TOPICS[states], self._on_state, opts, self.view.wants_state)
+        self.create_subscription(PoseStamped, TOPICS[desired], self._on_desired, qos(10))
         self.published = 0
         self.get_logger().info(f"description: {len(self.view.tree.links)} links, publishing /joint_states and /tf "
                                f"at {self.view.rates.joint_states:g} Hz, markers at {self.view.rates.markers:g} Hz")

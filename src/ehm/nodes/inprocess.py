@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Mapping, Optional
 
 from ehm.nodes.common import make_executor, parameter_overrides
+from ehm.nodes.topics import TOOL_READS
 from ehm.sim.schedule import wait_for_conditions
 from ehm.sim.scenario import resolve_scenario, scenario_from_mapping
 
@@ -47,8 +48,10 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
         classes = {"description": DescriptionNode, **classes}
     for name, cls in classes.items():
         opts = {**common, **extra.get(name, {})}
+        if name != "recorder":   # the actuation node starts on them; the others match them first
+            tools = [p for t in classes if t in TOOL_READS for p in TOOL_READS[t]]
+            opts.setdefault("wait_for", wait_for_conditions(record is not None, scenario_from_mapping(mapping), tools))
         if name == "actuation":
-            opts.setdefault("wait_for", wait_for_conditions(record is not None, scenario_from_mapping(mapping)))
             opts.setdefault("settle_time", 0.2)
         cfg = {"scenario": dict(mapping), "node": opts}
         nodes[name] = cls(context=context, parameter_overrides=parameter_overrides(cfg))

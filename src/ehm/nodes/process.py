@@ -32,6 +32,39 @@ def make_executor(kind: str = "single", context=None):
 SUPERVISOR_CHECK_PERIOD = 1.0
 #: How often [s] the spin loop asks rclpy whether the context is still valid.
 OK_CHECK_PERIOD = 0.05
+#: Longest wait [s], in all, at a node's shutdown for its reliable subscribers (the recorder in particular)
+#: to acknowledge what it published. Returns at once when everything is acknowledged; it is the margin
+#: for a recorder that is behind on a loaded machine (niced, outside the control chain).
+SHUTDOWN_ACK_TIMEOUT = 3.0
+
+
+#: Set by the signal handler of :func:`run_node` (SIGINT/SIGTERM): a callback that waits (bounded) looks
+#: at it so that a stop is not held up by the wait.
+_STOP = {"flag": False}
+
+
+def stop_requested() -> bool:
+    """Whether this process was asked to stop (SIGINT/SIGTERM under :func:`run_node`)."""
+    return _STOP["flag"]
+
+
+def flush_publishers(node, timeout: float = SHUTDOWN_ACK_TIMEOUT) -> bool:
+    """Wait until every reliable subscriber of every publisher of ``node`` has acknowledged the messages
+    published so far, at most ``timeout`` [s] in all; True when all were acknowledged in time. A node that
+    ends without this can take with it messages a slow subscriber has not received yet (a short bag)."""
+    from rclpy.duration import Duration
+
+    deadline = time.monotonic() + timeout
+    ok = True
+    for pub in list(node.publishers):
+        left = deadline - time.monotonic()
+        if left <= 0:
+            return False
+        try:
+            ok = bool(pub.wait_for_all_acked(Duration(seconds=left))) and ok
+        except Exception:  # noqa: BLE001 - a publisher already destroyed, or the context going down
+            ok = False
+    return ok
 
 
 def _supervisor_pid() -> int | None:
@@ -61,7 +94,8 @@ def run_node(factory, argv: list[str] | None = None, executor: str = "single") -
     """Create the node from ``factory()``, spin until shutdown/SIGINT/SIGTERM or ``node.done``, return
     the exit code (``node.exit_code`` if set; 2 for a configuration error)."""
     rclpy.init(args=argv if argv is not None else sys.argv)
-    stop = {"flag": False}
+    stop = _STOP
+    stop["flag"] = False
 
     def _stop(*_):
         stop["flag"] = True
@@ -107,6 +141,9 @@ def run_node(factory, argv: list[str] | None = None, executor: str = "single") -
         close = getattr(node, "close", None)
         if callable(close):
             close()
+        if rclpy.ok() and not flush_publishers(node):
+            node.get_logger().warning(f"shutdown: not every subscriber acknowledged within "
+                                      f"{SHUTDOWN_ACK_TIMEOUT} s (a recorder may miss the last messages)")
         if ex is not None:
             ex.shutdown(timeout_sec=1.0)
     finally:

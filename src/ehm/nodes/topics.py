@@ -25,6 +25,10 @@ TOPIC_TYPES = {
 }
 
 
+#: Ports of the schedule read by the tool nodes outside it (the runner counts them in the lockstep's
+#: start conditions, :meth:`ehm.sim.schedule.Schedule.wait_for`; each node subscribes by these keys).
+TOOL_READS = {"description": ("planner_rate_states", "ee_desired")}
+
 #: The control topics of the lockstep chain: the graph's QoS choice (best effort or reliable) and the
 #: message-loss injection apply to them.
 CONTROL_TOPICS = ("/ehm/planned", "/ehm/valve_commands", "/ehm/cylinder_states", "/ehm/hydraulics")

@@ -22,6 +22,7 @@ writes to the bag.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from ehm.sim.layers import period_ns_of, tick_time
@@ -175,13 +176,21 @@ class Schedule:
         ls = self.lockstep if lockstep is None else lockstep
         return [n for n in ORDER if port in self.layers[n].subscriptions(ls)]
 
-    def wait_for(self, record: bool) -> list[str]:
+    def wait_for(self, record: bool, extra_readers: Iterable[str] = ()) -> list[str]:
         """The actuation node's start-up conditions "topic:count" (lockstep): every port a layer
-        publishes, with the number of its readers (+1 for the recorder where it is recorded)."""
+        publishes, with the number of its readers (+1 for the recorder where it is recorded, +1 for each
+        entry of ``extra_readers``: a port read by a node outside the schedule, e.g. the description node).
+        The counts must be exact: a count of "at least n" that an uncounted reader fills holds while a
+        layer is not yet matched, and the tick it misses stalls the lockstep."""
+        extra = list(extra_readers)
+        unknown = sorted(set(extra) - set(PORTS))
+        if unknown:
+            raise ValueError(f"extra_readers: unknown port(s) {unknown}")
         out = []
         for n in ORDER:
             for port in self.layers[n].outputs:
-                count = len(self.readers(port, lockstep=True)) + (1 if record and PORTS[port].recorded else 0)
+                count = (len(self.readers(port, lockstep=True)) + (1 if record and PORTS[port].recorded else 0)
+                         + extra.count(port))
                 if count or port in _ALWAYS_LISTED:
                     out.append(f"{PORTS[port].topic}:{count}")
         return out
@@ -258,7 +267,8 @@ def layer_specs(scenario) -> Schedule:
     return Schedule(period_ns, n_ticks, P, C, lockstep, layers, pressures, every_state)
 
 
-def wait_for_conditions(record: bool, scenario) -> list[str]:
+def wait_for_conditions(record: bool, scenario, extra_readers: Iterable[str] = ()) -> list[str]:
     """Subscriber counts the actuation node waits for before the lockstep starts ("topic:count"), derived
-    from the scenario's schedule (:meth:`Schedule.wait_for`)."""
-    return layer_specs(scenario).wait_for(record)
+    from the scenario's schedule (:meth:`Schedule.wait_for`; ``extra_readers``: ports read by nodes outside
+    the schedule)."""
+    return layer_specs(scenario).wait_for(record, extra_readers)
