@@ -50,6 +50,9 @@ def main(argv=None) -> int:
     ap.add_argument("--netns", action="append", default=[], metavar="NODE=NAMESPACE",
                     help="run NODE inside this network namespace (repeatable; another host's stand-in: "
                          "the graph then talks UDP on the namespaces' subnet)")
+    ap.add_argument("--namespace", metavar="NAME",
+                    help="run the whole graph under ROS namespace /NAME (default /ehm): topics /NAME/cylinder_states, "
+                         "..., nodes /NAME/controller, ...; graphs in different namespaces share a ROS domain")
     a = ap.parse_args(argv)
     try:
         a.hosts = parse_hosts(a.netns)
@@ -91,7 +94,7 @@ def _run(a) -> int:
                                     executor=a.executor, timeout=a.timeout, show_progress=not a.quiet,
                                     overrides=overrides, domain_id=a.domain_id,
                                     single_process=a.single_process, pin=not a.no_pin,
-                                    description=not a.no_description, hosts=a.hosts,
+                                    description=not a.no_description, hosts=a.hosts, namespace=a.namespace,
                                     node_options={"all": {"best_effort": a.best_effort, "drop_fraction": a.drop,
                                                           "drop_seed": a.drop_seed}})
     except (ConfigError, ValueError, FileNotFoundError) as exc:

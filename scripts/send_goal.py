@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Send a trajectory goal to the command node's action /command/follow_joint_trajectory
+"""Send a trajectory goal to the command node's action /ehm/command/follow_joint_trajectory
 (ehm_msgs/action/FollowJointTrajectory), print its feedback and result.
 
 The goal comes from a YAML file (the format of a scenario's goal, ehm.command.goal_source):
@@ -84,7 +84,9 @@ def main(argv=None) -> int:
                     help="one point: time_from_start [s] then one position per name (repeatable)")
     ap.add_argument("--rest", action="store_true", help="zero velocities in every point (cubic, at rest)")
     ap.add_argument("--goal-time-tolerance", type=float, help="[s] (default: the executor's)")
-    ap.add_argument("--action", default="/command/follow_joint_trajectory", help="action name (default %(default)s)")
+    ap.add_argument("--action", default="/ehm/command/follow_joint_trajectory", help="action name (default %(default)s)")
+    ap.add_argument("--namespace", help="the graph's namespace (scripts/run.py --namespace; default /ehm): the "
+                    "action of its command node")
     ap.add_argument("--timeout", type=float, default=120.0,
                     help="give up waiting for the result after this many wall seconds (default %(default)s)")
     ap.add_argument("--server-timeout", type=float, default=10.0,
@@ -116,6 +118,10 @@ def send(goal, a) -> int:
     rclpy.init()
     node = rclpy.create_node("send_goal")
     try:
+        if a.namespace:   # the command node of that graph
+            from ehm.nodes.topics import check_namespace
+
+            a.action = check_namespace(a.namespace) + "/command/follow_joint_trajectory"
         client = ActionClient(node, gm.FollowJointTrajectory, a.action)
         if not client.wait_for_server(timeout_sec=a.server_timeout):
             print(f"[send_goal] no action server {a.action} within {a.server_timeout:g} s (is a graph in trajectory "

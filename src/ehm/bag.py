@@ -24,7 +24,11 @@ Durations in QoS profiles follow Jazzy: an infinite duration is rmw's ``RMW_DURA
   with SIGKILL loses only the last chunk (well under 1 s of data at the rates of ehm); :func:`recover`
   salvages such a truncated bag. A write error (disk full, …) never raises into the caller's loop: the
   writer marks itself failed and drops further messages (``failed``, ``error``).
-- :func:`read_messages` — iterate a bag with rosbags' ``AnyReader`` (deserialised messages).
+- :func:`read_messages` — iterate a bag with rosbags' ``AnyReader`` (deserialised messages). A bag of a graph
+  run under another namespace than ``/ehm`` (``scripts/run.py --namespace m1``) holds ``/m1/cylinder_states``,
+  ``/m1/clock``, ...; the recorder stores the namespace in ``custom_data`` (``ehm.namespace``) and the reader
+  gives the topics their default names back (``/ehm/cylinder_states``, ``/clock``), so every analysis and
+  replay tool reads such a bag as it is (:func:`bag_namespace`).
 - :func:`read_attachments`, :func:`read_metadata_records` — the MCAP's attachments / metadata records.
 """
 
@@ -477,14 +481,38 @@ def write_metadata_yaml(path: Path, info: Mapping) -> None:
 
 
 # --- readers ---------------------------------------------------------------------------------------------
-def read_messages(bag: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, object]]:
-    """Yield ``(topic, msgtype, timestamp_ns, message)`` in time order with rosbags' AnyReader."""
+#: ``custom_data`` key of the namespace the recording graph ran in (its recorder's namespace).
+NAMESPACE_KEY = "ehm.namespace"
+
+
+def bag_namespace(bag: str | Path) -> str:
+    """The namespace of the graph a bag recorded (``custom_data`` ``ehm.namespace`` of metadata.yaml; the
+    default ``/ehm`` for a bag without it: recorded before namespaces, or by another tool)."""
+    from ehm.sim.schedule import DEFAULT_NAMESPACE
+
+    meta = Path(bag) / "metadata.yaml"
+    try:
+        info = yaml.safe_load(meta.read_text()).get("rosbag2_bagfile_information", {})
+        return str((info.get("custom_data") or {}).get(NAMESPACE_KEY) or DEFAULT_NAMESPACE)
+    except (OSError, AttributeError, yaml.YAMLError):
+        return DEFAULT_NAMESPACE
+
+
+def read_messages(bag: str | Path, topics: Iterable[str] | None = None,
+                  default_names: bool = True) -> Iterator[tuple[str, str, int, object]]:
+    """Yield ``(topic, msgtype, timestamp_ns, message)`` in time order with rosbags' AnyReader. With
+    ``default_names`` (the default) the topics of a bag recorded under another namespace are named as in
+    the default one (``/m1/cylinder_states`` → ``/ehm/cylinder_states``), ``topics`` too; else as recorded."""
     from rosbags.highlevel import AnyReader
 
+    from ehm.sim.schedule import to_default_namespace
+
+    ns = bag_namespace(bag)
+    name = (lambda t: to_default_namespace(t, ns)) if default_names else (lambda t: t)   # noqa: E731
     with AnyReader([Path(bag)], default_typestore=typestore()) as reader:
-        conns = [c for c in reader.connections if topics is None or c.topic in set(topics)]
+        conns = [c for c in reader.connections if topics is None or name(c.topic) in set(topics)]
         for conn, t, raw in reader.messages(connections=conns):
-            yield conn.topic, conn.msgtype, t, reader.deserialize(raw, conn.msgtype)
+            yield name(conn.topic), conn.msgtype, t, reader.deserialize(raw, conn.msgtype)
 
 
 def mcap_files(bag: str | Path) -> list[Path]:

@@ -3,9 +3,10 @@
 For each run of a scenario (its variants, or the scenario itself) the runner
 
 1. writes each node's ``ros__parameters`` (``{scenario: <run>, node: <options>}``) to
-   ``<out>/params/<node>.yaml``;
+   ``<out>/params/<node>.yaml``, keyed ``/**`` (the file is the node's whatever its name and namespace);
 2. starts the command, planner, controller, actuation and recorder nodes as separate processes
-   (``python -m ehm.nodes.<node> --ros-args --params-file ...``), logs in ``<out>/logs/``;
+   (``python -m ehm.nodes.<node> --ros-args -r __ns:=<namespace> --params-file ...``; namespace default
+   ``/ehm``), logs in ``<out>/logs/``;
 3. shows progress (sim time / total) from the actuation node's progress lines;
 4. when the actuation node has finished the run, lets the recorder drain, then stops every node with
    SIGINT (SIGKILL after a grace period); on Ctrl-C it stops everything the same way;
@@ -142,8 +143,12 @@ class GraphRun:
 
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
                  domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True,
-                 description: bool = True, hosts: dict[str, str] | None = None):
+                 description: bool = True, hosts: dict[str, str] | None = None, namespace: str | None = None):
         self.name = name
+        from ehm.sim.schedule import DEFAULT_NAMESPACE, check_namespace
+
+        #: the ROS namespace of the whole graph (topics /<namespace>/cylinder_states, ..., nodes /<namespace>/controller)
+        self.namespace = check_namespace(namespace) if namespace else DEFAULT_NAMESPACE
         #: node -> network namespace it runs in (``ip netns exec``), see :func:`host_command`
         self.hosts = dict(hosts or {})
         unknown = sorted(set(self.hosts) - set(NODES + TOOL_NODES))
@@ -194,12 +199,10 @@ class GraphRun:
                     opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario))
                 cfg = {"scenario": self.resolved, "node": opts}
             f = pdir / f"{node}.yaml"
-            ros_name = node
-            if self.scenario.actuation.kind == "can":   # the CAN bridge node plays the actuation node
-                from ehm.hardware.launch import role_module
-
-                ros_name = role_module(node, self.scenario)
-            f.write_text(yaml.safe_dump(params_file(ros_name, cfg), sort_keys=False))
+            # keyed /** (any node name, any namespace): the file is passed to this node's process only, so a
+            # node renamed (__node:=) or namespaced (__ns:=) still gets it, and so does the CAN bridge node
+            # in the actuation node's place
+            f.write_text(yaml.safe_dump(params_file("/**", cfg), sort_keys=False))
             files[node] = f
         return files
 
@@ -227,7 +230,8 @@ class GraphRun:
             nice, cpus = NICENESS.get(node, 0), pins.get(node)
             self.procs[node] = subprocess.Popen(
                 host_command(self.hosts.get(node),
-                             [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "--params-file", str(f)]),
+                             [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "-r",
+                              f"__ns:={self.namespace}", "--params-file", str(f)]),
                 stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True,
                 preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
             fh.close()
@@ -366,7 +370,7 @@ class GraphRun:
             os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
         ok = run_inprocess(self.mapping, res.bag if self.record else None, self.executor,
                            timeout=timeout or 3600.0, node_options=self.extra, run_name=self.name,
-                           description=self.description)
+                           description=self.description, namespace=self.namespace)
         res.wall_time = time.monotonic() - t0
         res.sim_time = self.scenario.duration if ok else 0.0
         res.exit_codes = {"graph": 0 if ok else 1, "actuation": 0 if ok else 1}
@@ -380,8 +384,10 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
                       show_progress: bool = True, overrides: dict | None = None,
                       domain_id: int | None = None, single_process: bool = False,
                       node_options: dict | None = None, pin: bool = True,
-                      description: bool = True, hosts: dict[str, str] | None = None) -> list[RunResult]:
-    """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>)."""
+                      description: bool = True, hosts: dict[str, str] | None = None,
+                      namespace: str | None = None) -> list[RunResult]:
+    """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>); the graph
+    under ROS namespace ``namespace`` (default /ehm)."""
     from ehm.sim.scenario import deep_merge
 
     data = load_scenario_mapping(path)
@@ -401,7 +407,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
     for v in selected:
         g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
                      domain_id=domain_id, extra_node_options=node_options, pin=pin, description=description,
-                     hosts=hosts)
+                     hosts=hosts, namespace=namespace)
         if single_process:
             results.append(g.run_single_process(timeout=timeout))
         else:

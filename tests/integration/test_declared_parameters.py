@@ -53,8 +53,8 @@ def test_parameter_services_refuse_fixed_and_invalid_values_and_apply_live_ones(
         ex.add_node(node)
         ex.add_node(user)
         try:
-            setp = user.create_client(SetParameters, "/controller/set_parameters")
-            desc = user.create_client(DescribeParameters, "/controller/describe_parameters")
+            setp = user.create_client(SetParameters, "/ehm/controller/set_parameters")
+            desc = user.create_client(DescribeParameters, "/ehm/controller/describe_parameters")
             res = _call(ex, setp, SetParameters.Request(parameters=[
                 _string("scenario.controller.kind", "nonsense"),
                 _string("scenario.no_such_key", "x"),

@@ -1,5 +1,5 @@
 """Trajectory goals and the machine description on real nodes (the lockstep graph spun in-process, with the
-description node): the action /command/follow_joint_trajectory — success with feedback, a path-tolerance
+description node): the action /ehm/command/follow_joint_trajectory — success with feedback, a path-tolerance
 violation, cancel and preemption that decelerate within the planner's bounds, a goal during the e-stop —
 the /ehm/joint_trajectory topic with bad and unreachable input, /joint_states and /tf against the
 kinematics, /robot_description (latched) parsed, markers present; and the lockstep graph equal to the
@@ -57,7 +57,7 @@ class GoalGraph:
         self.nodes = build_graph(_mapping(duration), None, context=self.ctx, description=True)
         self.client_node = rclpy.create_node("goal_client", context=self.ctx)
         cn = self.client_node
-        self.client = ActionClient(cn, FollowJointTrajectory, "/command/follow_joint_trajectory")
+        self.client = ActionClient(cn, FollowJointTrajectory, "/ehm/command/follow_joint_trajectory")
         self.estop = cn.create_publisher(Bool, TOPICS["estop"], latched_qos())
         self.traj = cn.create_publisher(JointTrajectory, "/ehm/joint_trajectory", qos(10))
         self.rec = {"x": {}, "plan": [], "js": {}, "tf": {}, "markers": [], "urdf": [], "static": []}

@@ -18,7 +18,7 @@ from rclpy.node import Node
 from ehm.nodes.graph import node_setup
 from ehm.nodes.params import node_config, node_kwargs
 from ehm.nodes.qos import control_publisher, control_subscription, decimated_subscription, latched_qos, qos
-from ehm.nodes.topics import TOPICS
+from ehm.nodes.topics import TOPICS, in_namespace
 from ehm.nodes.wiring import MESSAGES, QOS_CLASS
 from ehm.sim.ticking import LayerTicker
 
@@ -58,21 +58,25 @@ class LayerNode(Node):
         self.latest: dict[str, Any] = {}
 
     # -- ports ------------------------------------------------------------------------------------------
+    def topic(self, port: str) -> str:
+        """The fully qualified topic of ``port`` in this node's namespace (default /ehm)."""
+        return in_namespace(TOPICS[port], self.get_namespace())
+
     def publisher(self, port: str):
         cls = QOS_CLASS.get(port)
         if cls == "control":
-            return control_publisher(self, MESSAGES[port], TOPICS[port], self.options)
-        return self.create_publisher(MESSAGES[port], TOPICS[port], self._qos(cls))
+            return control_publisher(self, MESSAGES[port], self.topic(port), self.options)
+        return self.create_publisher(MESSAGES[port], self.topic(port), self._qos(cls))
 
     def subscribe(self, port: str, callback: Callable, accept: Callable[[int], bool] | None = None):
         """Subscribe ``callback(msg)`` to a port; with ``accept(stamp_ns)`` only those messages are
         deserialised (the others cost a raw callback)."""
         cls = QOS_CLASS.get(port)
         if accept is not None:
-            return decimated_subscription(self, MESSAGES[port], TOPICS[port], callback, self.options, accept)
+            return decimated_subscription(self, MESSAGES[port], self.topic(port), callback, self.options, accept)
         if cls == "control":
-            return control_subscription(self, MESSAGES[port], TOPICS[port], callback, self.options)
-        return self.create_subscription(MESSAGES[port], TOPICS[port], callback, self._qos(cls))
+            return control_subscription(self, MESSAGES[port], self.topic(port), callback, self.options)
+        return self.create_subscription(MESSAGES[port], self.topic(port), callback, self._qos(cls))
 
     def _qos(self, cls):
         if cls == "latched":
@@ -82,7 +86,7 @@ class LayerNode(Node):
         return qos(10) if cls == "operator" else qos()
 
     def input_topic(self, name: str) -> str:
-        return TOPICS[self.spec.input(name).topic_key(self.lockstep)]
+        return self.topic(self.spec.input(name).topic_key(self.lockstep))
 
     def subscribe_input(self, name: str, convert: Callable | None = None, what: str = "",
                         on_value: Callable[[Any, Any], None] | None = None, decimate: bool = False) -> str:
@@ -113,7 +117,7 @@ class LayerNode(Node):
         if decimate and self.lockstep:
             accept = lambda ns: spec.needed_at(self.schedule.tick_of(ns))  # noqa: E731
         self.subscribe(port, callback, accept)
-        return TOPICS[port]
+        return self.topic(port)
 
     def _file(self, name: str, k: int, value) -> None:
         """Lockstep: file an input. A rejected value marks the tick only for inputs that may die (the tick
@@ -259,9 +263,10 @@ class StartGate:
         self._t0, self._t_ready = time.monotonic(), None
 
     def _ready(self) -> bool:
-        for w in self.node.options.wait_for:
+        ns = self.node.get_namespace()
+        for w in self.node.options.wait_for:   # names as in the default namespace: counted in the node's own
             topic, _, count = w.rpartition(":")
-            if self.node.count_subscribers(topic) < int(count):
+            if self.node.count_subscribers(in_namespace(topic, ns)) < int(count):
                 return False
         return True
 

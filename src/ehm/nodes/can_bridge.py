@@ -46,6 +46,8 @@ from ehm.hardware.diagnostics import Diagnostic, Level
 from ehm.hardware.freshness import FreshnessMeter
 from ehm.hardware.launch import BRIDGE_NODE_NAME, bridge_for_scenario
 from ehm.hardware.safety import BridgeState
+from ehm.nodes.topics import node_topic
+from ehm.nodes.safety import fq_name
 from ehm.nodes.common import (TOPICS, control_publisher, control_subscription, hydraulics_msg, node_config,
                               node_kwargs, qos, run_node, state_msg)
 from ehm.nodes.graph import node_setup
@@ -130,18 +132,18 @@ class CanBridgeNode(Node):
         from std_msgs.msg import Bool
 
         opts = self.setup.options
-        self.pub_state = control_publisher(self, JointState, TOPICS["cylinder_states"], opts)
-        self.pub_state_slow = self.create_publisher(JointState, TOPICS["planner_rate_states"],
+        self.pub_state = control_publisher(self, JointState, node_topic(self, TOPICS["cylinder_states"]), opts)
+        self.pub_state_slow = self.create_publisher(JointState, node_topic(self, TOPICS["planner_rate_states"]),
                                                     qos(best_effort=opts.best_effort))
-        self.pub_hyd = control_publisher(self, HydraulicState, TOPICS["hydraulics"], opts)
+        self.pub_hyd = control_publisher(self, HydraulicState, node_topic(self, TOPICS["hydraulics"]), opts)
         self.pub_diag = self.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, qos(100))
         # taken once per period by poll() (not woken per message): the inputs of the period, in order
-        self._inputs = [(control_subscription(self, ValveCommand, TOPICS["valve_commands"], self._on_command, opts),
+        self._inputs = [(control_subscription(self, ValveCommand, node_topic(self, TOPICS["valve_commands"]), self._on_command, opts),
                          self._on_command),
-                        (self.create_subscription(Bool, TOPICS["estop"], self._on_estop, latched_qos()), self._on_estop)]
+                        (self.create_subscription(Bool, node_topic(self, TOPICS["estop"]), self._on_estop, latched_qos()), self._on_estop)]
         from ehm.nodes.safety import AuthorityWatch
 
-        self.authority = AuthorityWatch(self, {TOPICS["valve_commands"]: ("controller",
+        self.authority = AuthorityWatch(self, {node_topic(self, TOPICS["valve_commands"]): (fq_name(self, "controller"),
                                                                          *opts.authorised_publishers)})
         try:
             from std_srvs.srv import Trigger

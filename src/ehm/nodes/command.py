@@ -37,7 +37,7 @@ class CommandNode(LayerNode):
         self.state_topic = self.subscribe_input("state", lambda m: measurement_from_msgs(self.names, m, None),
                                                 "invalid cylinder state", on_value=self._on_state, decimate=True)
         #: where the measured states for the tool pose come from, if not from ``state_topic``
-        self.pose_state_topic = TOPICS["state_batches"] if "state_batches" in self.spec.listens else None
+        self.pose_state_topic = self.topic("state_batches") if "state_batches" in self.spec.listens else None
         if self.pose_state_topic:
             self.subscribe("state_batches", self._on_batch)
         if "cmd_vel" in self.spec.listens:

@@ -28,8 +28,10 @@ from rclpy.node import Node
 from ehm.nodes.common import (TOPICS, decimated_subscription, header, node_config, node_kwargs, qos, run_node,
                               time_to_ns)
 from ehm.nodes.graph import node_setup
+from ehm.nodes.topics import node_topic
 
-#: Topics of the description node.
+#: Topics of the description node, as in the default namespace (:func:`ehm.nodes.topics.in_namespace`: the
+#: machine-wide tool topics stay absolute there and go under any other namespace).
 DESCRIPTION_TOPICS = {"joint_states": "/joint_states", "tf": "/tf", "tf_static": "/tf_static",
                       "robot_description": "/robot_description", "markers": "/ehm/markers"}
 #: History depth of /joint_states, /tf and /ehm/markers (the tools' usual depth for /tf).
@@ -97,18 +99,18 @@ class DescriptionNode(Node):
         self._JointState, self._TFMessage, self._MarkerArray = JointState, TFMessage, MarkerArray
         latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.pub_js = self.create_publisher(JointState, DESCRIPTION_TOPICS["joint_states"], TOOLS_QOS_DEPTH)
-        self.pub_tf = self.create_publisher(TFMessage, DESCRIPTION_TOPICS["tf"], TOOLS_QOS_DEPTH)
-        self.pub_static = self.create_publisher(TFMessage, DESCRIPTION_TOPICS["tf_static"], latched)
-        self.pub_urdf = self.create_publisher(String, DESCRIPTION_TOPICS["robot_description"], latched)
-        self.pub_markers = self.create_publisher(MarkerArray, DESCRIPTION_TOPICS["markers"], TOOLS_QOS_DEPTH)
+        self.pub_js = self.create_publisher(JointState, node_topic(self, DESCRIPTION_TOPICS["joint_states"]), TOOLS_QOS_DEPTH)
+        self.pub_tf = self.create_publisher(TFMessage, node_topic(self, DESCRIPTION_TOPICS["tf"]), TOOLS_QOS_DEPTH)
+        self.pub_static = self.create_publisher(TFMessage, node_topic(self, DESCRIPTION_TOPICS["tf_static"]), latched)
+        self.pub_urdf = self.create_publisher(String, node_topic(self, DESCRIPTION_TOPICS["robot_description"]), latched)
+        self.pub_markers = self.create_publisher(MarkerArray, node_topic(self, DESCRIPTION_TOPICS["markers"]), TOOLS_QOS_DEPTH)
         self.pub_urdf.publish(String(data=self.urdf))
         self.pub_static.publish(TFMessage(transforms=[transform_msg(0, t) for t in self.view.tree.static_transforms()]))
         opts = self.setup.options
         # the planner-tick states (100 Hz, lockstep and real time): no reader more on the 1 kHz chain topic
-        decimated_subscription(self, JointState, TOPICS["planner_rate_states"], self._on_state, opts,
+        decimated_subscription(self, JointState, node_topic(self, TOPICS["planner_rate_states"]), self._on_state, opts,
                                self.view.wants_state)
-        self.create_subscription(PoseStamped, TOPICS["ee_desired"], self._on_desired, qos(10))
+        self.create_subscription(PoseStamped, node_topic(self, TOPICS["ee_desired"]), self._on_desired, qos(10))
         self.published = 0
         self.get_logger().info(f"description: {len(self.view.tree.links)} links, publishing /joint_states and /tf "
                                f"at {self.view.rates.joint_states:g} Hz, markers at {self.view.rates.markers:g} Hz")

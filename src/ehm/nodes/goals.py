@@ -1,7 +1,7 @@
 """The command node's goal inputs in ``trajectory`` mode (thin: the logic is the ROS-free
 :class:`~ehm.command.trajectory_goal.TrajectoryGoalExecutor` inside the command layer's source).
 
-- Action server ``~/follow_joint_trajectory`` (``/command/follow_joint_trajectory``,
+- Action server ``~/follow_joint_trajectory`` (``/ehm/command/follow_joint_trajectory`` in the default namespace,
   ehm_msgs/action/FollowJointTrajectory). Every goal is accepted by the action layer and then submitted to
   the executor, so a refused goal ends ABORTED with the executor's error code and message (a plain
   rejection could not say why); the refusal is also logged as an ERROR. Feedback (desired, actual,
@@ -24,10 +24,11 @@ from typing import Callable
 
 from ehm.command.trajectory_goal import ErrorCode, GoalResult
 from ehm.nodes import goal_msgs as gm
+from ehm.nodes.topics import in_namespace
 
 #: The JointTrajectory input topic.
-JOINT_TRAJECTORY_TOPIC = "/ehm/joint_trajectory"
-#: The action's name, relative to the node (``/command/follow_joint_trajectory`` for the command node).
+JOINT_TRAJECTORY_TOPIC = "/ehm/joint_trajectory"   # as in the default namespace (ehm.nodes.topics)
+#: The action's name, relative to the node (``/ehm/command/follow_joint_trajectory`` in the default namespace for the command node).
 ACTION_NAME = "~/follow_joint_trajectory"
 
 
@@ -64,7 +65,8 @@ class GoalInterface:
         self.server = ActionServer(node, gm.FollowJointTrajectory, ACTION_NAME, execute_callback=self._execute,
                                    goal_callback=lambda _goal: ActionGoalResponse.ACCEPT,
                                    cancel_callback=self._cancel)
-        self.sub = node.create_subscription(JointTrajectory, JOINT_TRAJECTORY_TOPIC, self._on_trajectory, qos(10))
+        self.sub = node.create_subscription(JointTrajectory, in_namespace(JOINT_TRAJECTORY_TOPIC, node.get_namespace()),
+                                            self._on_trajectory, qos(10))
 
     # ------------------------------------------------------------------------- clock
     def _start_time(self, stamp, t_now: float):

@@ -17,11 +17,11 @@ from ehm.sim.scenario import resolve_scenario, scenario_from_mapping
 
 def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, context=None,
                 node_options: Optional[Mapping[str, Mapping[str, Any]]] = None, run_name: str = "",
-                description: bool = False) -> dict:
+                description: bool = False, namespace: Optional[str] = None) -> dict:
     """Create command, planner, controller, actuation (and a recorder if ``record``) nodes in-process.
     ``node_options``: {node name or "all": {option: value}} for the ``node:`` section (see NodeOptions).
     ``run_name`` names the run in the bag's run record (default: the scenario's name); ``description``
-    adds the description node (ehm.nodes.description)."""
+    adds the description node (ehm.nodes.description); ``namespace``: the graph's ROS namespace (default /ehm)."""
     from ehm.nodes.actuation import ActuationNode
     from ehm.nodes.command import CommandNode
     from ehm.nodes.controller import ControllerNode
@@ -32,13 +32,16 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
         raise ValueError("a scenario over CAN (actuation.kind: can) runs its bridge node and simulated ECU as "
                          "processes of their own: run it without --single-process")
     mapping = resolve_scenario(mapping)   # the nodes receive the run with its files inline
+    from ehm.sim.schedule import DEFAULT_NAMESPACE, check_namespace
+
+    ns = check_namespace(namespace) if namespace else DEFAULT_NAMESPACE
     extra = dict(node_options or {})
     common = dict(extra.get("all", {}))
     nodes = {}
     if record is not None:
         nodes["recorder"] = RecorderNode(context=context, parameter_overrides=parameter_overrides(
             {"output": str(record), "best_effort": bool(common.get("best_effort", False)),
-             "run": {"name": run_name or str(mapping.get("name", "")), "scenario": dict(mapping)}}))
+             "run": {"name": run_name or str(mapping.get("name", "")), "scenario": dict(mapping)}}), namespace=ns)
     classes = {"command": CommandNode, "planner": PlannerNode, "controller": ControllerNode,
                "actuation": ActuationNode}
     if description:
@@ -51,7 +54,7 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
             opts.setdefault("wait_for", wait_for_conditions(record is not None, scenario_from_mapping(mapping)))
             opts.setdefault("settle_time", 0.2)
         cfg = {"scenario": dict(mapping), "node": opts}
-        nodes[name] = cls(context=context, parameter_overrides=parameter_overrides(cfg))
+        nodes[name] = cls(context=context, parameter_overrides=parameter_overrides(cfg), namespace=ns)
     return nodes
 
 
@@ -83,7 +86,7 @@ def spin_graph(nodes: dict, executor: str = "single", context=None, timeout: flo
 
 def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str = "single",
                   timeout: float = 600.0, node_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
-                  run_name: str = "", description: bool = False) -> bool:
+                  run_name: str = "", description: bool = False, namespace: Optional[str] = None) -> bool:
     """Init rclpy, run the graph of one scenario run in this process, shut down. True if it completed."""
     import rclpy
 
@@ -91,7 +94,7 @@ def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, exe
     rclpy.init(context=ctx)
     try:
         nodes = build_graph(mapping, record, context=ctx, node_options=node_options, run_name=run_name,
-                            description=description)
+                            description=description, namespace=namespace)
         return spin_graph(nodes, executor, context=ctx, timeout=timeout)
     finally:
         rclpy.shutdown(context=ctx)

@@ -32,9 +32,12 @@ def load_config(node: Node, cls, key: str | None = None):
 def node_kwargs(**kwargs) -> dict[str, Any]:
     """Constructor keywords shared by all ehm nodes (parameters come from --params-file overrides, or
     from ``parameter_overrides`` when a test builds the node in-process); extra keywords (context, ...)
-    are passed through to rclpy's Node."""
+    are passed through to rclpy's Node. The node's namespace is :data:`ehm.nodes.topics.DEFAULT_NAMESPACE`
+    (``/ehm``) unless given (``namespace=``) or remapped (``--ros-args -r __ns:=/m1``, which wins)."""
+    from ehm.nodes.topics import DEFAULT_NAMESPACE
+
     return {"automatically_declare_parameters_from_overrides": True,
-            "allow_undeclared_parameters": True, **kwargs}
+            "allow_undeclared_parameters": True, "namespace": DEFAULT_NAMESPACE, **kwargs}
 
 
 def parameter_overrides(config: Mapping[str, Any]) -> list:

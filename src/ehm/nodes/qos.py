@@ -7,7 +7,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from ehm.nodes.cdr import stamp_ns
 from ehm.nodes.faults import LossyPublisher
-from ehm.nodes.topics import CONTROL_TOPICS
+from ehm.nodes.topics import CONTROL_TOPICS, to_default_namespace
 
 #: History depth of the ehm topics' publishers and subscriptions (messages).
 QOS_DEPTH = 10000
@@ -33,7 +33,7 @@ def control_publisher(node, msgtype, topic: str, options):
     """Publisher of a control topic with the graph's QoS choice and, if configured, message loss."""
     pub = node.create_publisher(msgtype, topic, qos(best_effort=options.best_effort))
     if options.drop_fraction > 0.0:
-        seed = options.drop_seed * 1000 + CONTROL_TOPICS.index(topic)
+        seed = options.drop_seed * 1000 + CONTROL_TOPICS.index(to_default_namespace(topic, node.get_namespace()))
         return LossyPublisher(pub, options.drop_fraction, seed)
     return pub
 

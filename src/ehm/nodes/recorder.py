@@ -3,7 +3,11 @@
 
 Parameters (ros__parameters):
   output (str, required)        bag directory to create
-  topics (str[])                topics to record (default: every topic of docs/design.md and /clock)
+  topics (str[])                topics to record (default: every topic of docs/design.md and /clock), named as
+                                in the default namespace /ehm: the recorder records them in its own namespace
+                                (``__ns:=/m1``: /m1/cylinder_states, ..., /m1/clock) and stores that namespace
+                                in the bag (custom_data ``ehm.namespace``; :func:`ehm.bag.read_messages`
+                                gives the default names back)
   chunk_size (int, 16384)       MCAP chunk size [bytes]; at most one chunk is lost if the node is killed
   compression (str, "zstd")     "zstd" | "none"
   executor (str, "single")      rclpy executor: "single" or "events" (scripts/run.py passes its --executor)
@@ -42,9 +46,10 @@ from typing import Any
 from rclpy.node import Node
 
 from ehm import runrecord
-from ehm.bag import DEFAULT_CHUNK_SIZE, BagWriter, qos_profile, type_hash
+from ehm.bag import DEFAULT_CHUNK_SIZE, NAMESPACE_KEY, BagWriter, qos_profile, type_hash
 from ehm.config import ConfigError
 from ehm.nodes.common import TOPIC_TYPES, TOPICS, load_config, message_class, node_kwargs, qos, run_node, stamp_ns
+from ehm.nodes.topics import node_topic
 
 #: Types whose CDR payload starts with a builtin_interfaces/Time (a Header's stamp or Clock.clock).
 _STAMP_FIRST = {t for t in TOPIC_TYPES.values() if t != "std_msgs/msg/Bool"}
@@ -98,16 +103,18 @@ class RecorderNode(Node):
         self.executor_kind = self.params.executor
         self.poll_period = self.params.poll_period
         record = self._run_record(self.params.run)
+        #: (fully qualified name in this node's namespace, type) of every recorded topic
+        self.topics = [(node_topic(self, t), TOPIC_TYPES[t]) for t in self.params.topics]
         self.writer = BagWriter(self.params.output, chunk_size=self.params.chunk_size,
                                 compression=self.params.compression,
-                                custom_data=runrecord.custom_data(record) if record else {})
+                                custom_data={**(runrecord.custom_data(record) if record else {}),
+                                             NAMESPACE_KEY: self.get_namespace()})
         if record is not None:
             self.writer.add_attachment(runrecord.ATTACHMENT, runrecord.dump(record), runrecord.MEDIA_TYPE)
             self.writer.add_metadata(runrecord.METADATA_RECORD, runrecord.summary(record))
         self._reported_failure = False
         self._subs = []   # (subscription, callback) per topic
-        for topic in self.params.topics:
-            msgtype = TOPIC_TYPES[topic]
+        for topic, msgtype in self.topics:
             cb = self._callback(topic, msgtype)
             sub = self.create_subscription(message_class(msgtype), topic, cb,
                                            qos(self.params.queue_depth, best_effort=self.params.best_effort),
@@ -155,12 +162,12 @@ class RecorderNode(Node):
         """Declare every subscribed topic that now has a publisher (returns how many were added)."""
         self._last_discovery = time.monotonic()
         n = 0
-        for topic in self.params.topics:
+        for topic, msgtype in self.topics:
             if self.writer.has_topic(topic):
                 continue
             infos = self.get_publishers_info_by_topic(topic)
             if infos:
-                self._declare(topic, TOPIC_TYPES[topic], infos)
+                self._declare(topic, msgtype, infos)
                 n += 1
         return n
 
@@ -207,7 +214,7 @@ class RecorderNode(Node):
         self._next_diag = time.monotonic() + DIAGNOSTICS_PERIOD
         w = self.writer
         level = DiagnosticStatus.ERROR if w.failed else DiagnosticStatus.OK
-        values = {"messages": str(w.message_count), "topics": str(sum(w.has_topic(t) for t in self.params.topics)),
+        values = {"messages": str(w.message_count), "topics": str(sum(w.has_topic(t) for t, _ in self.topics)),
                   "output": str(self.params.output), "writer_error": str(w.error or "")}
         status = DiagnosticStatus(level=level, name=f"ehm/recorder: {self.get_fully_qualified_name()}",
                                   message=f"writer failed: {w.error}" if w.failed else "recording",

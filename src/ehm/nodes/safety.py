@@ -9,7 +9,8 @@ command authority on its inputs, and its status on /diagnostics (the reasons: :m
   same :class:`AuthorityWatch` on /ehm/valve_commands): every :data:`AUTHORITY_CHECK` s of wall time the
   number of publishers on each input topic is read from the graph cache (cheap); when it changes, their
   node names are compared with the node wired to publish it (the producing layer of the schedule, the
-  CAN bridge in the actuation node's place, plus ``node.authorised_publishers``). Another publisher →
+  CAN bridge in the actuation node's place, by its fully qualified name in the node's own namespace, plus
+  ``node.authorised_publishers``). Another publisher →
   the ``authority`` reason, an error log naming it and an ERROR on /diagnostics, until it is gone.
 - **Diagnostics**: one ``DiagnosticStatus`` per node on /diagnostics at 1 Hz and on every change of the
   stop reasons: level OK (running), WARN (operator e-stop), ERROR (heartbeat lost, a publisher without
@@ -46,6 +47,11 @@ def producer_node_name(schedule, scenario, port: str) -> str | None:
 
         return BRIDGE_NODE_NAME
     return layer
+
+
+def fq_name(node, name: str) -> str:
+    """The fully qualified name of node ``name`` in the namespace of ``node`` (its own graph's)."""
+    return node.get_namespace().rstrip("/") + "/" + name
 
 
 class AuthorityWatch:
@@ -149,8 +155,8 @@ class NodeSafety:
             for spec in node.spec.inputs:
                 port = spec.topic_key(node.lockstep)
                 wired = producer_node_name(node.schedule, node.scenario, port)
-                if wired is not None:
-                    guarded[TOPICS[port]] = (wired, *node.options.authorised_publishers)
+                if wired is not None:   # the wired node of this graph (namespace), not a namesake elsewhere
+                    guarded[node.topic(port)] = (fq_name(node, wired), *node.options.authorised_publishers)
             self.authority = AuthorityWatch(node, guarded)
             node.create_timer(AUTHORITY_CHECK, self.check_authority)
         node.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)

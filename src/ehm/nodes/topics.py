@@ -1,6 +1,9 @@
 """Topic names and types of the graph (no ROS import): the table of the design contract (docs/design.md).
 
-The names come from the declared schedule's ports (:data:`ehm.sim.schedule.PORTS`).
+The names come from the declared schedule's ports (:data:`ehm.sim.schedule.PORTS`): relative names under
+the graph's namespace (default ``/ehm``: ``/ehm/cylinder_states``; ``--namespace m1``: ``/m1/cylinder_states``).
+``TOPICS`` and ``TOPIC_TYPES`` hold the names as they are in the default namespace; a node maps them to its
+own namespace with :func:`node_topic` (the namespace ROS gives it: ``__ns:=`` or the constructor's).
 """
 
 from __future__ import annotations
@@ -8,6 +11,8 @@ from __future__ import annotations
 import importlib
 
 from ehm.sim.schedule import TOPICS  # noqa: F401 (re-exported: the topic name of every port key)
+from ehm.sim.schedule import (DEFAULT_NAMESPACE, GRAPH_GLOBAL, check_namespace, in_namespace,  # noqa: F401
+                              resolve_topic, to_default_namespace)
 
 #: ROS type of every topic (used by the recorder and the replay tool).
 TOPIC_TYPES = {
@@ -28,6 +33,12 @@ TOPIC_TYPES = {
 #: The control topics of the lockstep chain: the graph's QoS choice (best effort or reliable) and the
 #: message-loss injection apply to them.
 CONTROL_TOPICS = ("/ehm/planned", "/ehm/valve_commands", "/ehm/cylinder_states", "/ehm/hydraulics")
+
+
+def node_topic(node, topic: str) -> str:
+    """``topic`` (its name in the default namespace, e.g. ``TOPICS["estop"]``) in the namespace of ``node``
+    (an rclpy node): the fully qualified name the node publishes or subscribes to."""
+    return in_namespace(topic, node.get_namespace())
 
 
 def message_class(msgtype: str):

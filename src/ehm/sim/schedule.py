@@ -29,39 +29,101 @@ from ehm.sim.layers import period_ns_of, tick_time
 
 @dataclass(frozen=True)
 class Port:
-    """One topic of the graph: key, ROS name, whether the recorder writes it."""
+    """One topic of the graph: key, ROS name (relative: under the graph's namespace, see
+    :func:`resolve_topic`), whether the recorder writes it."""
 
     key: str
-    topic: str
+    name: str
     recorded: bool = True
 
+    @property
+    def topic(self) -> str:
+        """The name under the default namespace :data:`DEFAULT_NAMESPACE` (what a user sees by default)."""
+        return resolve_topic(self.name, DEFAULT_NAMESPACE)
 
-#: The topics of the design contract (default namespace /ehm), by key.
+
+#: The namespace of a graph unless it is run under another one (``scripts/run.py --namespace NAME``).
+DEFAULT_NAMESPACE = "/ehm"
+#: The machine-wide ROS tool topics a graph publishes besides its own: absolute under the default namespace
+#: (ROS tools find them where they expect them), under the graph's namespace in any other, so that two
+#: graphs on one domain do not mix their clocks, transforms and descriptions.
+GRAPH_GLOBAL = ("/clock", "/joint_states", "/tf", "/tf_static", "/robot_description")
+
+
+def resolve_topic(name: str, namespace: str = DEFAULT_NAMESPACE) -> str:
+    """The fully qualified name of the graph's topic ``name`` in ``namespace``: a relative name goes under
+    the namespace (``cylinder_states`` → ``/ehm/cylinder_states``), a name of :data:`GRAPH_GLOBAL` stays as
+    it is in the default namespace and goes under any other (``/clock`` → ``/m1/clock``), any other
+    absolute name (``/diagnostics``: one topic for every node of the domain, each status names its node)
+    stays as it is."""
+    ns = namespace.rstrip("/")
+    if not name.startswith("/"):
+        return f"{ns}/{name}"
+    if name in GRAPH_GLOBAL and namespace != DEFAULT_NAMESPACE:
+        return f"{ns}{name}"
+    return name
+
+
+def in_namespace(topic: str, namespace: str) -> str:
+    """A topic name as it is in the default namespace (``/ehm/cylinder_states``, ``/clock``) → the same topic
+    of the graph in ``namespace`` (``/m1/cylinder_states``, ``/m1/clock``); a name outside the graph stays."""
+    if topic.startswith(DEFAULT_NAMESPACE + "/"):
+        return resolve_topic(topic[len(DEFAULT_NAMESPACE) + 1:], namespace)
+    return resolve_topic(topic, namespace)
+
+
+def to_default_namespace(topic: str, namespace: str) -> str:
+    """Inverse of :func:`in_namespace`: a topic of the graph in ``namespace`` → its name in the default one."""
+    if namespace == DEFAULT_NAMESPACE:
+        return topic
+    ns = namespace.rstrip("/")
+    if topic.startswith(ns + "/"):
+        rest = topic[len(ns):]
+        return rest if rest in GRAPH_GLOBAL else DEFAULT_NAMESPACE + rest
+    return topic
+
+
+def check_namespace(namespace: str) -> str:
+    """A ROS namespace (``m1`` or ``/m1`` or ``/site/m1``) as its fully qualified form ``/m1``; ValueError
+    naming the rule for anything ROS would refuse (empty tokens, characters other than [A-Za-z0-9_], a token
+    starting with a digit)."""
+    import re
+
+    ns = namespace if namespace.startswith("/") else "/" + namespace
+    ns = ns.rstrip("/") if len(ns) > 1 else ns
+    tokens = ns.split("/")[1:]
+    if ns == "/" or not all(re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", t) for t in tokens) or "__" in ns:
+        raise ValueError(f"namespace {namespace!r} is not a ROS namespace: tokens of letters, digits and '_' "
+                         "separated by '/', none empty or starting with a digit (e.g. /m1)")
+    return ns
+
+
+#: The topics of the design contract (relative: under the graph's namespace, default /ehm), by key.
 PORTS: dict[str, Port] = {p.key: p for p in (
-    Port("cmd_vel", "/ehm/cmd_vel"),
-    Port("setpoints", "/ehm/setpoints"),
-    Port("planned", "/ehm/planned"),
-    Port("valve_commands", "/ehm/valve_commands"),
-    Port("cylinder_states", "/ehm/cylinder_states"),
+    Port("cmd_vel", "cmd_vel"),
+    Port("setpoints", "setpoints"),
+    Port("planned", "planned"),
+    Port("valve_commands", "valve_commands"),
+    Port("cylinder_states", "cylinder_states"),
     # the states of planner ticks only (the same messages): the lockstep input of the planner and of the
     # rig's command node; not recorded (its content is on /ehm/cylinder_states)
-    Port("planner_rate_states", "/ehm/cylinder_states/planner_rate", recorded=False),
+    Port("planner_rate_states", "cylinder_states/planner_rate", recorded=False),
     # the states of the ticks since the last planner tick in one CylinderStateBatch (lockstep): the input of
     # the arm's command node; not recorded either
-    Port("state_batches", "/ehm/cylinder_states/batch", recorded=False),
-    Port("hydraulics", "/ehm/hydraulics"),
-    Port("controller_state", "/ehm/controller_state"),
-    Port("ee_desired", "/ehm/end_effector/desired"),
-    Port("ee_measured", "/ehm/end_effector/measured"),
-    Port("estop", "/ehm/estop"),
+    Port("state_batches", "cylinder_states/batch", recorded=False),
+    Port("hydraulics", "hydraulics"),
+    Port("controller_state", "controller_state"),
+    Port("ee_desired", "end_effector/desired"),
+    Port("ee_measured", "end_effector/measured"),
+    Port("estop", "estop"),
     Port("clock", "/clock"),
     # the operator source's heartbeat (real time, operator.heartbeat_timeout > 0) and every node's status
     # (ehm.nodes.safety); not recorded
-    Port("heartbeat", "/ehm/heartbeat", recorded=False),
+    Port("heartbeat", "heartbeat", recorded=False),
     Port("diagnostics", "/diagnostics", recorded=False),
 )}
 
-#: Topic name by port key (what ``ehm.nodes.common.TOPICS`` always was).
+#: Topic name by port key under the default namespace (what ``ehm.nodes.common.TOPICS`` always was).
 TOPICS: dict[str, str] = {k: p.topic for k, p in PORTS.items()}
 
 #: Order in which the layers act within one control tick (offline loop and lockstep chain alike).
@@ -177,7 +239,8 @@ class Schedule:
 
     def wait_for(self, record: bool) -> list[str]:
         """The actuation node's start-up conditions "topic:count" (lockstep): every port a layer
-        publishes, with the number of its readers (+1 for the recorder where it is recorded)."""
+        publishes, with the number of its readers (+1 for the recorder where it is recorded). Names as in
+        the default namespace; the node counts them in its own (:func:`in_namespace`)."""
         out = []
         for n in ORDER:
             for port in self.layers[n].outputs:
