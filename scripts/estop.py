@@ -39,9 +39,17 @@ def parse_args(argv):
                    help="heartbeat source name (the scenario's operator.heartbeat_source); also the node name")
     p.add_argument("--rate", type=float, default=20.0, help="heartbeat rate [Hz]")
     p.add_argument("--once", action="store_true", help="publish once, wait for the acknowledgements, exit")
+    p.add_argument("--namespace", default="/ehm",
+                   help="namespace of the graph to reach (scripts/run.py --namespace; default %(default)s)")
     args, ros_args = p.parse_known_args(argv)
     if not args.period > 0 or not args.rate > 0:
         p.error("--period and --rate must be > 0")
+    from ehm.nodes.topics import check_namespace
+
+    try:
+        args.namespace = check_namespace(args.namespace)
+    except ValueError as exc:
+        p.error(str(exc))
     return args, ros_args
 
 
@@ -52,17 +60,18 @@ def main(argv=None) -> int:
     from std_msgs.msg import Bool, Header
 
     from ehm.nodes.qos import latched_qos, qos
-    from ehm.nodes.topics import TOPICS
+    from ehm.nodes.topics import TOPICS, in_namespace
 
+    estop_topic, heartbeat_topic = (in_namespace(TOPICS[k], args.namespace) for k in ("estop", "heartbeat"))
     rclpy.init(args=["estop", *ros_args])
     node = rclpy.create_node(args.source)
     engaged = args.state == "engage"
-    pub = node.create_publisher(Bool, TOPICS["estop"], latched_qos())
-    hb = node.create_publisher(Header, TOPICS["heartbeat"], qos(10)) if args.heartbeat else None
+    pub = node.create_publisher(Bool, estop_topic, latched_qos())
+    hb = node.create_publisher(Header, heartbeat_topic, qos(10)) if args.heartbeat else None
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     try:
         pub.publish(Bool(data=engaged))
-        print(f"estop: {'engaged' if engaged else 'released'} on {TOPICS['estop']}"
+        print(f"estop: {'engaged' if engaged else 'released'} on {estop_topic}"
               + (f", heartbeat '{args.source}' at {args.rate:g} Hz" if hb else ""), flush=True)
         if args.once:
             pub.wait_for_all_acked(Duration(seconds=ACK_TIMEOUT))

@@ -7,7 +7,9 @@ CDR bytes (no re-serialisation). Each topic is offered with the reliability and 
 publishers offered (the bag's offered_qos_profiles; reliable if they differ or none were recorded) and
 a keep-last history of the graph's depth (history and depth are not discoverable, so not recorded), as
 `ros2 bag play` does. /clock is only republished with --clock (so nodes with use_sim_time can be driven
-from a bag). Ctrl-C stops.
+from a bag). Topics are named as in the default namespace (``--topics /ehm/setpoints``) and published under
+``--namespace`` (default /ehm), whatever namespace the bag was recorded in (``ehm.bag.bag_namespace``): a bag
+of ``scripts/run.py --namespace m1`` replays onto /ehm/... unless ``--namespace m1`` is given. Ctrl-C stops.
 """
 
 from __future__ import annotations
@@ -53,14 +55,23 @@ def main(argv=None) -> int:
                     help="before the first message, wait until every replayed topic has N subscribers "
                          "(at most --wait-timeout; then exit code 3)")
     ap.add_argument("--wait-timeout", type=float, default=60.0, help="longest wait for the subscribers [s]")
+    ap.add_argument("--namespace", default="/ehm",
+                    help="namespace of the graph to replay onto (scripts/run.py --namespace; default %(default)s)")
     a = ap.parse_args(argv)
+    from ehm.nodes.topics import check_namespace, in_namespace, to_default_namespace
+
+    try:
+        a.namespace = check_namespace(a.namespace)
+    except ValueError as exc:
+        print(f"[replay] error: {exc}", file=sys.stderr)
+        return 2
     if not a.rate > 0:
         print("[replay] error: --rate must be > 0", file=sys.stderr)
         return 2
     from rosbags.highlevel import AnyReader
 
     from ehm.analysis.bagdata import find_bag
-    from ehm.bag import typestore
+    from ehm.bag import bag_namespace, typestore
 
     try:
         bag = find_bag(a.bag)
@@ -74,14 +85,18 @@ def main(argv=None) -> int:
     rclpy.init()
     node = rclpy.create_node("replay")
     count = 0
+    recorded_ns = bag_namespace(bag)
+    default = {}   # recorded topic -> its name in the default namespace
     try:
         with AnyReader([bag], default_typestore=typestore()) as reader:
-            conns = [c for c in reader.connections
-                     if (a.topics is None or c.topic in a.topics) and (a.clock or c.topic != "/clock")]
+            default = {c.topic: to_default_namespace(c.topic, recorded_ns) for c in reader.connections}
+            conns = [c for c in reader.connections if (a.topics is None or default[c.topic] in a.topics)
+                     and (a.clock or default[c.topic] != "/clock")]
             if not conns:
                 print("[replay] nothing to replay (topic filter?)", file=sys.stderr)
                 return 2
-            pubs = {c.topic: node.create_publisher(message_class(c.msgtype), c.topic, replay_qos(c))
+            pubs = {c.topic: node.create_publisher(message_class(c.msgtype), in_namespace(default[c.topic], a.namespace),
+                                                   replay_qos(c))
                     for c in conns}
             end = time.monotonic() + a.start_delay
             while time.monotonic() < end:

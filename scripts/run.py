@@ -63,7 +63,7 @@ def main(argv=None) -> int:
         from ehm.live.process import LiveProcess
 
         try:
-            live = LiveProcess(a.live, scenario=a.scenario, domain_id=a.domain_id)
+            live = LiveProcess(a.live, scenario=a.scenario, domain_id=a.domain_id, namespace=a.namespace)
         except RuntimeError as exc:
             print(f"[run] error: {exc}", file=sys.stderr)
             return 2

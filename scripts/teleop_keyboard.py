@@ -12,7 +12,8 @@ stops the arm when this script stops). With every twist it sends the operator he
 Usage::
 
     scripts/teleop_keyboard.py [--config config/teleop_keyboard.yaml] [--repeat-rate HZ]
-                               [--topic /ehm/cmd_vel] [--frame-id base_link] [--ros-args ...]
+                               [--topic /ehm/cmd_vel] [--frame-id base_link] [--namespace /ehm]
+                               [--ros-args ...]
 
 Speeds and defaults come from the YAML (sections ``keyboard`` and ``publisher``); the flags override
 the publisher values. Exit code 0 on Ctrl-C or end of input, 2 if stdin is not a terminal or the
@@ -59,6 +60,8 @@ def parse_args(argv):
     p.add_argument("--repeat-rate", type=float, default=None, help="re-publish rate [Hz] (0: on key press only)")
     p.add_argument("--topic", default=None, help="TwistStamped topic (default from the config: /ehm/cmd_vel)")
     p.add_argument("--frame-id", default=None, help="header.frame_id (default from the config: base_link)")
+    p.add_argument("--namespace", default="/ehm",
+                   help="namespace of the graph to reach (scripts/run.py --namespace; default %(default)s)")
     return p.parse_known_args(argv)
 
 
@@ -70,6 +73,10 @@ def main(argv=None) -> int:
         overrides = {k: v for k, v in (("repeat_rate", args.repeat_rate), ("topic", args.topic),
                                        ("frame_id", args.frame_id)) if v is not None}
         pub_params = replace(pub_params, **overrides)
+        from ehm.nodes.topics import check_namespace, in_namespace
+
+        namespace = check_namespace(args.namespace)
+        pub_params = replace(pub_params, topic=in_namespace(pub_params.topic, namespace))
     except (ConfigError, ValueError) as exc:
         print(f"teleop_keyboard: {exc}", file=sys.stderr)
         return 2
@@ -86,7 +93,7 @@ def main(argv=None) -> int:
     rclpy.init(args=["teleop_keyboard", *ros_args])
     node = rclpy.create_node("teleop_keyboard")
     pub = node.create_publisher(TwistStamped, pub_params.topic, 10)
-    heartbeat = node.create_publisher(Header, TOPICS["heartbeat"], 10)
+    heartbeat = node.create_publisher(Header, in_namespace(TOPICS["heartbeat"], namespace), 10)
     keys = KeyboardTeleop(kb_params)
 
     def publish() -> None:

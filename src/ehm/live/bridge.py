@@ -91,10 +91,14 @@ class _Throttle:
 
 class LiveBridge(Node):
     """The bridge node. ``scene_for(names)`` returns the :class:`~ehm.live.scene.ArmScene` for the cylinder
-    names the graph publishes (or None: no scene), called once at the first state."""
+    names the graph publishes (or None: no scene), called once at the first state. ``graph_namespace``: the
+    namespace of the graph to show (default /ehm); its topics are served under their default names (the
+    layout's), whatever the namespace."""
 
-    def __init__(self, params: LiveParams, scene_for: Optional[Callable] = None, **kwargs):
+    def __init__(self, params: LiveParams, scene_for: Optional[Callable] = None, graph_namespace: str = "/ehm",
+                 **kwargs):
         super().__init__("live_bridge", **kwargs)
+        from ehm.nodes.topics import in_namespace
         import foxglove
         from foxglove import Capability, Channel, Context, Schema
 
@@ -119,7 +123,8 @@ class LiveBridge(Node):
             enc, text = message_definition(msgtype)
             self.channels[topic] = Channel(topic, message_encoding="cdr", context=self.fg_context,
                                            schema=Schema(name=msgtype, encoding=enc, data=text.encode()))
-            sub = self.create_subscription(message_class(msgtype), topic, lambda _m: None, q, raw=True)
+            sub = self.create_subscription(message_class(msgtype), in_namespace(topic, graph_namespace),
+                                           lambda _m: None, q, raw=True)
             self._subs.append((topic, msgtype, sub))
         self.tracking_channel = Channel(TRACKING_TOPIC, schema=TRACKING_SCHEMA, context=self.fg_context)
         self.scene_channel = self.tf_channel = None

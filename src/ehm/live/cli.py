@@ -32,6 +32,8 @@ def parse_args(argv=None):
                                        "default: the shipped arm when the graph publishes boom/arm/tilt")
     ap.add_argument("--variant", help="variant of --scenario (default: its first)")
     ap.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID of the graph (default: $ROS_DOMAIN_ID or 42)")
+    ap.add_argument("--namespace", default="/ehm",
+                    help="namespace of the graph (scripts/run.py --namespace; default %(default)s)")
     ap.add_argument("--write-layout", metavar="PATH",
                     help="write the Foxglove layout JSON to PATH ('-' = stdout) and exit (no ROS)")
     return ap.parse_args(argv)
@@ -57,6 +59,9 @@ def main(argv=None) -> int:
         params = load(LiveParams, a.config, "live")
         params = replace(params, **{k: v for k, v in (("port", a.port), ("host", a.host)) if v is not None})
         scene_for = _scene_source(a.scenario, a.variant)
+        from ehm.nodes.topics import check_namespace
+
+        namespace = check_namespace(a.namespace)
     except (ConfigError, ValueError, FileNotFoundError) as exc:
         print(f"[live] error: {exc}", file=sys.stderr)
         return 2
@@ -67,7 +72,7 @@ def main(argv=None) -> int:
 
     def factory():
         try:
-            return LiveBridge(params, scene_for)
+            return LiveBridge(params, scene_for, graph_namespace=namespace)
         except RuntimeError as exc:   # the server could not bind (port in use, ...)
             raise ValueError(f"cannot start the WebSocket server on {params.host}:{params.port}: {exc}") from None
 

@@ -28,7 +28,8 @@ class LiveProcess:
     """A running bridge. ``port``: the server's TCP port; ``url``: ws://host:port; ``lines``: its log."""
 
     def __init__(self, port: int, scenario: Optional[str] = None, domain_id: Optional[int] = None,
-                 host: Optional[str] = None, echo=sys.stderr, timeout: float = START_TIMEOUT):
+                 host: Optional[str] = None, echo=sys.stderr, timeout: float = START_TIMEOUT,
+                 namespace: Optional[str] = None):
         from ehm.config import REPO_ROOT
         from ehm.runner import node_env, python_executable
 
@@ -39,6 +40,8 @@ class LiveProcess:
             cmd += ["--domain-id", str(int(domain_id))]
         if host is not None:
             cmd += ["--host", host]
+        if namespace is not None:
+            cmd += ["--namespace", namespace]
         self.lines: list[str] = []
         self._echo = echo
         self._ready = threading.Event()
