@@ -144,3 +144,25 @@ def test_estop_of_one_namespace_stops_that_graph_only(tmp_path):
     renamed = sorted((t.replace("/m2/", "/ehm/", 1) if t != "/m2/clock" else "/clock", s, p)
                      for t, s, p in _raw(tmp_path / "m2"))
     assert renamed == _raw(tmp_path / "alone")
+
+
+def test_a_namesake_of_the_wired_controller_in_another_namespace_has_no_authority(tmp_path):
+    """The actuation node of /m2 takes valve commands from /m2/controller only: a node also named
+    ``controller`` but in namespace /other, publishing on /m2/valve_commands, is reported as a rogue."""
+    import rclpy
+    from ehm_msgs.msg import ValveCommand
+
+    from ehm.nodes.qos import qos
+
+    mapping = _case1(0.3)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    try:
+        namesake = rclpy.create_node("controller", namespace="/other", context=ctx)
+        namesake.create_publisher(ValveCommand, "/m2/valve_commands", qos())
+        b = build_graph(mapping, None, context=ctx, namespace="m2")
+        assert _spin_until([b, {"namesake": namesake}], ctx,
+                           lambda: b["actuation"].done or b["actuation"].safety.rogues, timeout=120)
+        assert b["actuation"].safety.rogues == {"/m2/valve_commands": ["/other/controller"]}
+    finally:
+        rclpy.shutdown(context=ctx)
