@@ -96,7 +96,7 @@ def _scenario(tmp_path) -> dict:
 def test_installed_node_refuses_a_bad_params_file_with_exit_2(workspace, tmp_path):
     install, env = workspace
     f = tmp_path / "planner.yaml"
-    f.write_text(yaml.safe_dump(params_file("planner", {"scenario": deep_merge(_scenario(tmp_path),
+    f.write_text(yaml.safe_dump(params_file("/**", {"scenario": deep_merge(_scenario(tmp_path),
                                                                                 {"controller": {"kind": "mpc"}}),
                                                         "node": {}})))
     p = subprocess.run([str(install / "ehm" / "lib" / "ehm" / "planner_node"), "--ros-args", "--params-file", str(f)],
@@ -113,7 +113,7 @@ def test_installed_node_comes_up_on_the_graph_and_exits_cleanly(workspace, tmp_p
 
     install, env = workspace
     f = tmp_path / "planner.yaml"
-    f.write_text(yaml.safe_dump(params_file("planner", {"scenario": _scenario(tmp_path), "node": {}})))
+    f.write_text(yaml.safe_dump(params_file("/**", {"scenario": _scenario(tmp_path), "node": {}})))
     proc = subprocess.Popen([str(install / "ehm" / "lib" / "ehm" / "planner_node"), "--ros-args", "--params-file",
                              str(f)], env=env, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ctx = Context()

@@ -195,11 +195,11 @@ class NodeRig:
         """Call the bridge's ~/reset service as a remote client does: (success, message)."""
         from std_srvs.srv import Trigger
 
-        client = self.driver.create_client(Trigger, "/can_bridge/reset")
+        client = self.driver.create_client(Trigger, "/ehm/can_bridge/reset")
         try:
-            assert self.spin_until(client.service_is_ready, 5.0), "no /can_bridge/reset service"
+            assert self.spin_until(client.service_is_ready, 5.0), "no /ehm/can_bridge/reset service"
             future = client.call_async(Trigger.Request())
-            assert self.spin_until(future.done, 5.0), "no answer from /can_bridge/reset"
+            assert self.spin_until(future.done, 5.0), "no answer from /ehm/can_bridge/reset"
             return future.result().success, future.result().message
         finally:
             self.driver.destroy_client(client)

@@ -804,7 +804,7 @@ def test_node_process_exits_2_naming_the_key(tmp_path):
 
     f = tmp_path / "planner.yaml"
     cfg = {"scenario": cylinder_mapping(controller={"kind": "mpc"}), "node": {}}
-    f.write_text(yaml.safe_dump(params_file("planner", cfg), sort_keys=False))
+    f.write_text(yaml.safe_dump(params_file("/**", cfg), sort_keys=False))
     p = subprocess.run([python_executable(), "-m", "ehm.nodes.planner", "--ros-args", "--params-file", str(f)],
                        capture_output=True, text=True, timeout=60, cwd=REPO, env=node_env())
     assert p.returncode == 2, (p.returncode, p.stderr[-2000:])
