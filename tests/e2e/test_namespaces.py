@@ -96,3 +96,36 @@ def test_run_refuses_a_bad_namespace(tmp_path):
     r = subprocess.run([PY, str(ROOT / "scripts" / "run.py"), str(CASE1), "--namespace", "9lives", "--out",
                         str(tmp_path / "x"), "--quiet"], capture_output=True, text=True, timeout=120, env=node_env())
     assert r.returncode == 2 and "not a ROS namespace" in r.stderr, r.stdout + r.stderr
+
+
+def test_a_node_started_by_hand_renamed_and_namespaced_takes_the_runs_params_file(tmp_path):
+    """``python -m ehm.nodes.planner --ros-args -r __ns:=/site/m9 -r __node:=planner_a --params-file
+    <out>/params/planner.yaml``: the file (keyed /**) applies, and the node's topics are its namespace's."""
+    import rclpy
+
+    from ehm.runner import GraphRun, python_executable
+    from ehm.sim.scenario import deep_merge, expand_variants, load_scenario_mapping
+
+    mapping = next(iter(expand_variants(deep_merge(load_scenario_mapping(CASE1), {"duration": 1.0})).values()))
+    files = GraphRun("by_hand", mapping, tmp_path, description=False)._write_params()
+    p = subprocess.Popen([python_executable(), "-m", "ehm.nodes.planner", "--ros-args", "-r", "__ns:=/site/m9",
+                          "-r", "__node:=planner_a", "--params-file", str(files["planner"])], env=node_env(),
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    rclpy.init()
+    probe = rclpy.create_node("ns_probe")
+    try:
+        deadline, subs = time.monotonic() + 60, []
+        while time.monotonic() < deadline and p.poll() is None:
+            rclpy.spin_once(probe, timeout_sec=0.1)
+            subs = [(i.node_name, i.node_namespace) for i in probe.get_subscriptions_info_by_topic("/site/m9/setpoints")]
+            # endpoints are discovered one after the other, their node's name a moment later
+            if subs and "_NODE_NAME_UNKNOWN_" not in subs[0] and probe.count_publishers("/site/m9/planned"):
+                break
+        assert subs == [("planner_a", "/site/m9")], (subs, p.poll())
+        assert probe.count_publishers("/site/m9/planned") == 1 and probe.count_publishers("/ehm/planned") == 0
+    finally:
+        p.terminate()
+        out, _ = p.communicate(timeout=30)
+        probe.destroy_node()
+        rclpy.shutdown()
+    assert "configuration error" not in out, out
