@@ -19,7 +19,7 @@ from ehm.nodes.graph import node_setup
 from ehm.nodes.params import node_config, node_kwargs
 from ehm.nodes.process import stop_requested
 from ehm.nodes.qos import control_publisher, control_subscription, decimated_subscription, latched_qos, qos
-from ehm.nodes.topics import TOPICS
+from ehm.nodes.topics import TOPICS, in_namespace
 from ehm.nodes.wiring import MESSAGES, QOS_CLASS
 from ehm.sim.ticking import LayerTicker
 
@@ -62,12 +62,17 @@ class LayerNode(Node):
         self.latest: dict[str, Any] = {}
 
     # -- ports ------------------------------------------------------------------------------------------
+    def topic(self, port: str) -> str:
+        """The fully qualified topic of ``port`` in this node's namespace (default /ehm)."""
+        return in_namespace(TOPICS[port], self.get_namespace())
+
     def publisher(self, port: str):
         cls = QOS_CLASS.get(port)
         if cls == "control":
-            pub = control_publisher(self, MESSAGES[port], TOPICS[port], self.options)
+            pub = control_publisher(self, MESSAGES[port], self.topic(port), self.options)
         else:
-            pub = self.create_publisher(MESSAGES[port], TOPICS[port], self._qos(cls))
+            pub = self.create_publisher(MESSAGES[port], self.topic(port), self._qos(cls))
+        # keyed by the default-namespace name, as node.wait_for lists it
         self._port_publishers[TOPICS[port]] = getattr(pub, "_pub", pub)
         return pub
 
@@ -107,10 +112,10 @@ class LayerNode(Node):
         deserialised (the others cost a raw callback)."""
         cls = QOS_CLASS.get(port)
         if accept is not None:
-            return decimated_subscription(self, MESSAGES[port], TOPICS[port], callback, self.options, accept)
+            return decimated_subscription(self, MESSAGES[port], self.topic(port), callback, self.options, accept)
         if cls == "control":
-            return control_subscription(self, MESSAGES[port], TOPICS[port], callback, self.options)
-        return self.create_subscription(MESSAGES[port], TOPICS[port], callback, self._qos(cls))
+            return control_subscription(self, MESSAGES[port], self.topic(port), callback, self.options)
+        return self.create_subscription(MESSAGES[port], self.topic(port), callback, self._qos(cls))
 
     def _qos(self, cls):
         if cls == "latched":
@@ -120,7 +125,7 @@ class LayerNode(Node):
         return qos(10) if cls == "operator" else qos()
 
     def input_topic(self, name: str) -> str:
-        return TOPICS[self.spec.input(name).topic_key(self.lockstep)]
+        return self.topic(self.spec.input(name).topic_key(self.lockstep))
 
     def subscribe_input(self, name: str, convert: Callable | None = None, what: str = "",
                         on_value: Callable[[Any, Any], None] | None = None, decimate: bool = False) -> str:
@@ -151,7 +156,7 @@ class LayerNode(Node):
         if decimate and self.lockstep:
             accept = lambda ns: spec.needed_at(self.schedule.tick_of(ns))  # noqa: E731
         self.subscribe(port, callback, accept)
-        return TOPICS[port]
+        return self.topic(port)
 
     def _file(self, name: str, k: int, value) -> None:
         """Lockstep: file an input. A rejected value marks the tick only for inputs that may die (the tick
@@ -297,9 +302,10 @@ class StartGate:
         self._t0, self._t_ready = time.monotonic(), None
 
     def _ready(self) -> bool:
-        for w in self.node.options.wait_for:
+        ns = self.node.get_namespace()
+        for w in self.node.options.wait_for:   # names as in the default namespace: counted in the node's own
             topic, _, count = w.rpartition(":")
-            if self.node.count_subscribers(topic) < int(count):
+            if self.node.count_subscribers(in_namespace(topic, ns)) < int(count):
                 return False
         return not self.node.unmatched_outputs()
 
