@@ -3,12 +3,15 @@
 For each run of a scenario (its variants, or the scenario itself) the runner
 
 1. writes each node's ``ros__parameters`` (``{scenario: <run>, node: <options>}``) to
-   ``<out>/params/<node>.yaml``;
+   ``<out>/params/<node>.yaml``, keyed ``/**`` (the file is the node's whatever its name and namespace);
 2. starts the command, planner, controller, actuation and recorder nodes as separate processes
-   (``python -m ehm.nodes.<node> --ros-args --params-file ...``), logs in ``<out>/logs/``;
+   (``python -m ehm.nodes.<node> --ros-args -r __ns:=<namespace> --params-file ...``; namespace default
+   ``/ehm``), logs in ``<out>/logs/``;
 3. shows progress (sim time / total) from the actuation node's progress lines;
-4. when the actuation node has finished the run, lets the recorder drain, then stops every node with
-   SIGINT (SIGKILL after a grace period); on Ctrl-C it stops everything the same way;
+4. when the actuation node has finished the run, stops every node with SIGINT (SIGKILL after a grace
+   period), the recorder last: each producer first waits until its subscribers acknowledged what it
+   published, so the bag is complete even when the recorder is behind; on Ctrl-C it stops everything the
+   same way;
 5. reports any node that died, and returns non-zero if one did.
 
 No ROS import here (the nodes are child processes).
@@ -32,6 +35,7 @@ from ehm.config import REPO_ROOT
 from ehm.nodes import PROGRESS_PREFIX, SUPERVISOR_ENV  # noqa: F401 (PROGRESS_PREFIX: public here too)
 from ehm.rosparams import params_file
 from ehm.sim.scenario import expand_variants, load_scenario_mapping, resolve_scenario, scenario_from_mapping
+from ehm.nodes.topics import TOOL_READS
 from ehm.sim.schedule import wait_for_conditions  # noqa: F401 (derived from the schedule; public here too)
 
 NODES = ("recorder", "command", "planner", "controller", "actuation")
@@ -55,13 +59,13 @@ class RunResult:
         return not self.died and not self.interrupted and self.exit_codes.get("actuation") == 0
 
 
-def realtime_wait_for(record: bool, scenario) -> list[str]:
+def realtime_wait_for(record: bool, scenario, extra_readers=()) -> list[str]:
     """Subscriber counts the real-time actuation node (or the CAN bridge node in its place) waits for
     before it starts a real-time run (else the first seconds ran with no planner, valves neutral):
     :func:`ehm.sim.schedule.realtime_wait_for_conditions`."""
     from ehm.sim.schedule import realtime_wait_for_conditions
 
-    return realtime_wait_for_conditions(record, scenario)
+    return realtime_wait_for_conditions(record, scenario, extra_readers)
 
 
 #: Scheduling niceness per node process. The recorder is outside the lockstep chain: on a busy machine it
@@ -141,8 +145,13 @@ class GraphRun:
 
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
                  domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True,
-                 description: bool = True, hosts: dict[str, str] | None = None, rt_profile: bool | str = True):
+                 description: bool = True, hosts: dict[str, str] | None = None, namespace: str | None = None,
+                 rt_profile: bool | str = True):
         self.name = name
+        from ehm.sim.schedule import DEFAULT_NAMESPACE, check_namespace
+
+        #: the ROS namespace of the whole graph (topics /<namespace>/cylinder_states, ..., nodes /<namespace>/controller)
+        self.namespace = check_namespace(namespace) if namespace else DEFAULT_NAMESPACE
         #: real-time mode: hand the nodes of PROFILE_NODES the real-time profile (ehm.realtime.profile):
         #: True the shipped one (config/realtime.yaml), a path another profile file, False none
         self.rt_profile = rt_profile
@@ -190,20 +199,21 @@ class GraphRun:
                        "run": {"name": self.name, "scenario": self.resolved}}   # the bag's run record
             else:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
-                if node == "actuation" and self.scenario.mode == "sim":
-                    opts.setdefault("wait_for", wait_for_conditions(self.record, self.scenario))
+                tools = [p for t in (TOOL_NODES if self.description else ()) for p in TOOL_READS[t]]
+                if node in NODES and self.scenario.mode == "sim":
+                    # the actuation node starts the lockstep on these; every layer node also waits for its
+                    # own publishers to have matched them before its first output (LayerNode._first_act)
+                    opts.setdefault("wait_for", wait_for_conditions(self.record, self.scenario, tools))
                 elif node == "actuation":   # real time (direct or over CAN) starts once the graph is up
-                    opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario))
+                    opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario, tools))
                     if self.scenario.actuation.kind != "can":
                         opts.setdefault("period_record", str(self.out / "periods.npz"))
                 cfg = {"scenario": self.resolved, "node": opts}
             f = pdir / f"{node}.yaml"
-            ros_name = node
-            if self.scenario.actuation.kind == "can":   # the CAN bridge node plays the actuation node
-                from ehm.hardware.launch import role_module
-
-                ros_name = role_module(node, self.scenario)
-            f.write_text(yaml.safe_dump(params_file(ros_name, cfg), sort_keys=False))
+            # keyed /** (any node name, any namespace): the file is passed to this node's process only, so a
+            # node renamed (__node:=) or namespaced (__ns:=) still gets it, and so does the CAN bridge node
+            # in the actuation node's place
+            f.write_text(yaml.safe_dump(params_file("/**", cfg), sort_keys=False))
             files[node] = f
         return files
 
@@ -238,7 +248,8 @@ class GraphRun:
                     node_env_[PRIORITY_CAP_ENV] = str(self.priority_cap())
             self.procs[node] = subprocess.Popen(
                 host_command(self.hosts.get(node),
-                             [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "--params-file", str(f)]),
+                             [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "-r",
+                              f"__ns:={self.namespace}", "--params-file", str(f)]),
                 stdout=fh, stderr=subprocess.STDOUT, env=node_env_, cwd=str(REPO_ROOT), start_new_session=True,
                 preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
             fh.close()
@@ -288,17 +299,29 @@ class GraphRun:
         return 0.0
 
     def stop(self, grace: float = 5.0) -> None:
-        for node, p in self.procs.items():
+        """Stop every node with SIGINT, the recorder last: each producer waits at its shutdown until its
+        subscribers acknowledged what it published (``process.SHUTDOWN_ACK_TIMEOUT``), so the recorder,
+        stopped only once they are gone, takes every message of the run in its final poll. A node still
+        running ``grace`` [s] after its SIGINT is killed (SIGKILL) and listed in ``hung_at_stop``."""
+        first = [n for n in self.procs if n != "recorder"]
+        self._stop_group(first, grace)
+        self._stop_group([n for n in self.procs if n not in first], grace)
+
+    def _stop_group(self, nodes: list[str], grace: float) -> None:
+        for node in nodes:
+            p = self.procs[node]
             if p.poll() is None:
                 try:
                     os.killpg(p.pid, signal.SIGINT)
                 except ProcessLookupError:
                     pass
         deadline = time.monotonic() + grace
-        for p in self.procs.values():
+        for node in nodes:
+            p = self.procs[node]
             while p.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.02)
-        for node, p in self.procs.items():
+        for node in nodes:
+            p = self.procs[node]
             if p.poll() is None:
                 self.hung_at_stop.append(node)
                 try:
@@ -393,7 +416,7 @@ class GraphRun:
             os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
         ok = run_inprocess(self.mapping, res.bag if self.record else None, self.executor,
                            timeout=timeout or 3600.0, node_options=self.extra, run_name=self.name,
-                           description=self.description)
+                           description=self.description, namespace=self.namespace)
         res.wall_time = time.monotonic() - t0
         res.sim_time = self.scenario.duration if ok else 0.0
         res.exit_codes = {"graph": 0 if ok else 1, "actuation": 0 if ok else 1}
@@ -408,8 +431,9 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
                       domain_id: int | None = None, single_process: bool = False,
                       node_options: dict | None = None, pin: bool = True,
                       description: bool = True, hosts: dict[str, str] | None = None,
-                      rt_profile: bool = True) -> list[RunResult]:
-    """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>)."""
+                      namespace: str | None = None, rt_profile: bool = True) -> list[RunResult]:
+    """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>); the graph
+    under ROS namespace ``namespace`` (default /ehm)."""
     from ehm.sim.scenario import deep_merge
 
     data = load_scenario_mapping(path)
@@ -429,7 +453,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
     for v in selected:
         g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
                      domain_id=domain_id, extra_node_options=node_options, pin=pin, description=description,
-                     hosts=hosts, rt_profile=rt_profile)
+                     hosts=hosts, namespace=namespace, rt_profile=rt_profile)
         if single_process:
             results.append(g.run_single_process(timeout=timeout))
         else:

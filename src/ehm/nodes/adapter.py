@@ -17,15 +17,18 @@ from rclpy.node import Node
 
 from ehm.nodes.graph import node_setup
 from ehm.nodes.params import node_config, node_kwargs
+from ehm.nodes.process import stop_requested
 from ehm.nodes.qos import (NEWEST, QOS_DEPTH, control_publisher, control_subscription, decimated_subscription,
-                            latched_qos, qos)
-from ehm.nodes.topics import TOPICS
+                           latched_qos, qos)
+from ehm.nodes.topics import TOPICS, in_namespace
 from ehm.nodes.wiring import MESSAGES, QOS_CLASS
 from ehm.realtime.throttle import Throttled
 from ehm.sim.ticking import LayerTicker
 
 #: Wall period [s] of the lockstep watchdog (declares overdue inputs dead after node.lockstep_timeout).
 WATCH_PERIOD = 0.02
+#: Poll period [s] of the lockstep start's wait for a node's publishers to match their readers.
+MATCH_POLL = 0.002
 #: Sentinel of a rejected message: the converter failed, nothing is filed.
 REJECTED = object()
 
@@ -54,8 +57,9 @@ class LayerNode(Node):
 
         self.safety = NodeSafety(self)   # latched e-stop, heartbeat, authority, /diagnostics
         self.live_parameters(*watchdog_parameters(self))
-        self.ticker = LayerTicker(self.spec, self.setup.n_ticks, self.options.lockstep_timeout, self.act,
+        self.ticker = LayerTicker(self.spec, self.setup.n_ticks, self.options.lockstep_timeout, self._first_act,
                                   self.on_dead) if self.lockstep else None
+        self._port_publishers: dict[str, Any] = {}   # topic -> the rclpy publisher of a port
         #: realtime: the latest accepted value of every input
         self.latest: dict[str, Any] = {}
         self._reject_log = self.throttled("error", 1.0)
@@ -66,11 +70,50 @@ class LayerNode(Node):
         return Throttled(self.get_logger(), severity, period)
 
     # -- ports ------------------------------------------------------------------------------------------
+    def topic(self, port: str) -> str:
+        """The fully qualified topic of ``port`` in this node's namespace (default /ehm)."""
+        return in_namespace(TOPICS[port], self.get_namespace())
+
     def publisher(self, port: str):
         cls = QOS_CLASS.get(port)
         if cls == "control":
-            return control_publisher(self, MESSAGES[port], TOPICS[port], self.options)
-        return self.create_publisher(MESSAGES[port], TOPICS[port], self._qos(cls))
+            pub = control_publisher(self, MESSAGES[port], self.topic(port), self.options)
+        else:
+            pub = self.create_publisher(MESSAGES[port], self.topic(port), self._qos(cls))
+        # keyed by the default-namespace name, as node.wait_for lists it
+        self._port_publishers[TOPICS[port]] = getattr(pub, "_pub", pub)
+        return pub
+
+    def unmatched_outputs(self) -> list[str]:
+        """The ``node.wait_for`` conditions ("topic:count") on this node's own publishers that do not hold
+        yet: fewer subscriptions *matched with that publisher* than counted. The graph may already list a
+        subscription (discovery of its participant) before this publisher has matched it; a message
+        published in between is lost for that reader (volatile durability) — a recorder's bag starts short."""
+        out = []
+        for w in self.options.wait_for:
+            topic, _, count = w.rpartition(":")
+            pub = self._port_publishers.get(topic)
+            if pub is not None and pub.get_subscription_count() < int(count):
+                out.append(w)
+        return out
+
+    def _first_act(self, k: int, inputs: dict) -> None:
+        """Lockstep: before this node's first output, wait (bounded by ``node.startup_timeout``, polling
+        every ``MATCH_POLL`` s) until its publishers have matched their readers (:meth:`unmatched_outputs`),
+        then act; later ticks go straight to :meth:`act`."""
+        t0 = time.monotonic()
+        deadline = t0 + self.options.startup_timeout
+        first = self.unmatched_outputs()
+        while (missing := self.unmatched_outputs()) and time.monotonic() < deadline and not stop_requested():
+            time.sleep(MATCH_POLL)
+        if first and not missing:
+            self.get_logger().info(f"publishers matched their readers {time.monotonic() - t0:.3f} s after "
+                                   f"the first input ({first} were not yet)")
+        if missing:
+            self.get_logger().error(f"publishers not matched with their readers after "
+                                    f"{self.options.startup_timeout} s: {missing}; going on")
+        self.ticker.act = self.act
+        self.act(k, inputs)
 
     def subscribe(self, port: str, callback: Callable, accept: Callable[[int], bool] | None = None,
                   newest: bool = False):
@@ -79,11 +122,11 @@ class LayerNode(Node):
         inputs in real time, :data:`ehm.nodes.qos.NEWEST`)."""
         cls = QOS_CLASS.get(port)
         if accept is not None:
-            return decimated_subscription(self, MESSAGES[port], TOPICS[port], callback, self.options, accept,
+            return decimated_subscription(self, MESSAGES[port], self.topic(port), callback, self.options, accept,
                                           newest)
         if cls == "control":
-            return control_subscription(self, MESSAGES[port], TOPICS[port], callback, self.options, newest)
-        return self.create_subscription(MESSAGES[port], TOPICS[port], callback, self._qos(cls, newest))
+            return control_subscription(self, MESSAGES[port], self.topic(port), callback, self.options, newest)
+        return self.create_subscription(MESSAGES[port], self.topic(port), callback, self._qos(cls, newest))
 
     def _qos(self, cls, newest: bool = False):
         if cls == "latched":
@@ -94,7 +137,7 @@ class LayerNode(Node):
         return qos(10) if cls == "operator" else qos(depth)
 
     def input_topic(self, name: str) -> str:
-        return TOPICS[self.spec.input(name).topic_key(self.lockstep)]
+        return self.topic(self.spec.input(name).topic_key(self.lockstep))
 
     def subscribe_input(self, name: str, convert: Callable | None = None, what: str = "",
                         on_value: Callable[[Any, Any], None] | None = None, decimate: bool = False) -> str:
@@ -126,7 +169,7 @@ class LayerNode(Node):
         if decimate and self.lockstep:
             accept = lambda ns: spec.needed_at(self.schedule.tick_of(ns))  # noqa: E731
         self.subscribe(port, callback, accept, newest=not self.lockstep)
-        return TOPICS[port]
+        return self.topic(port)
 
     def _file(self, name: str, k: int, value) -> None:
         """Lockstep: file an input. A rejected value marks the tick only for inputs that may die (the tick
@@ -277,11 +320,12 @@ class StartGate:
         self._t0, self._t_ready = time.monotonic(), None
 
     def _ready(self) -> bool:
-        for w in self.node.options.wait_for:
+        ns = self.node.get_namespace()
+        for w in self.node.options.wait_for:   # names as in the default namespace: counted in the node's own
             topic, _, count = w.rpartition(":")
-            if self.node.count_subscribers(topic) < int(count):
+            if self.node.count_subscribers(in_namespace(topic, ns)) < int(count):
                 return False
-        return True
+        return not self.node.unmatched_outputs()
 
     def poll(self) -> bool:
         """True once started (the call that starts returns False: nothing else to do on it)."""

@@ -11,17 +11,18 @@ from pathlib import Path
 from typing import Any, Mapping, Optional
 
 from ehm.nodes.common import make_executor, parameter_overrides
+from ehm.nodes.topics import TOOL_READS
 from ehm.sim.schedule import realtime_wait_for_conditions, wait_for_conditions
 from ehm.sim.scenario import resolve_scenario, scenario_from_mapping
 
 
 def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, context=None,
                 node_options: Optional[Mapping[str, Mapping[str, Any]]] = None, run_name: str = "",
-                description: bool = False) -> dict:
+                description: bool = False, namespace: Optional[str] = None) -> dict:
     """Create command, planner, controller, actuation (and a recorder if ``record``) nodes in-process.
     ``node_options``: {node name or "all": {option: value}} for the ``node:`` section (see NodeOptions).
     ``run_name`` names the run in the bag's run record (default: the scenario's name); ``description``
-    adds the description node (ehm.nodes.description)."""
+    adds the description node (ehm.nodes.description); ``namespace``: the graph's ROS namespace (default /ehm)."""
     from ehm.nodes.actuation import ActuationNode
     from ehm.nodes.command import CommandNode
     from ehm.nodes.controller import ControllerNode
@@ -32,28 +33,34 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
         raise ValueError("a scenario over CAN (actuation.kind: can) runs its bridge node and simulated ECU as "
                          "processes of their own: run it without --single-process")
     mapping = resolve_scenario(mapping)   # the nodes receive the run with its files inline
+    from ehm.sim.schedule import DEFAULT_NAMESPACE, check_namespace
+
+    ns = check_namespace(namespace) if namespace else DEFAULT_NAMESPACE
     extra = dict(node_options or {})
     common = dict(extra.get("all", {}))
     nodes = {}
     if record is not None:
         nodes["recorder"] = RecorderNode(context=context, parameter_overrides=parameter_overrides(
             {"output": str(record), "best_effort": bool(common.get("best_effort", False)),
-             "run": {"name": run_name or str(mapping.get("name", "")), "scenario": dict(mapping)}}))
+             "run": {"name": run_name or str(mapping.get("name", "")), "scenario": dict(mapping)}}), namespace=ns)
     classes = {"command": CommandNode, "planner": PlannerNode, "controller": ControllerNode,
                "actuation": ActuationNode}
     if description:
         from ehm.nodes.description import DescriptionNode
 
         classes = {"description": DescriptionNode, **classes}
+    sc = scenario_from_mapping(mapping)
     for name, cls in classes.items():
         opts = {**common, **extra.get(name, {})}
+        tools = [p for t in classes if t in TOOL_READS for p in TOOL_READS[t]]
+        if sc.mode == "sim":   # the actuation node starts on them; the others match them first
+            opts.setdefault("wait_for", wait_for_conditions(record is not None, sc, tools))
+        elif name == "actuation":
+            opts.setdefault("wait_for", realtime_wait_for_conditions(record is not None, sc, tools))
         if name == "actuation":
-            sc = scenario_from_mapping(mapping)
-            conditions = wait_for_conditions if sc.mode == "sim" else realtime_wait_for_conditions
-            opts.setdefault("wait_for", conditions(record is not None, sc))
             opts.setdefault("settle_time", 0.2)
         cfg = {"scenario": dict(mapping), "node": opts}
-        nodes[name] = cls(context=context, parameter_overrides=parameter_overrides(cfg))
+        nodes[name] = cls(context=context, parameter_overrides=parameter_overrides(cfg), namespace=ns)
     return nodes
 
 
@@ -85,7 +92,7 @@ def spin_graph(nodes: dict, executor: str = "single", context=None, timeout: flo
 
 def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str = "single",
                   timeout: float = 600.0, node_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
-                  run_name: str = "", description: bool = False) -> bool:
+                  run_name: str = "", description: bool = False, namespace: Optional[str] = None) -> bool:
     """Init rclpy, run the graph of one scenario run in this process, shut down. True if it completed."""
     import rclpy
 
@@ -93,7 +100,7 @@ def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, exe
     rclpy.init(context=ctx)
     try:
         nodes = build_graph(mapping, record, context=ctx, node_options=node_options, run_name=run_name,
-                            description=description)
+                            description=description, namespace=namespace)
         return spin_graph(nodes, executor, context=ctx, timeout=timeout)
     finally:
         rclpy.shutdown(context=ctx)
