@@ -88,7 +88,7 @@ def test_teleop_in_real_time_moves_the_tool_forward():
     from geometry_msgs.msg import PoseStamped, TwistStamped
 
     from ehm.nodes.common import TOPICS, header, make_executor, qos
-    from ehm.nodes.inprocess import build_graph
+    from ehm.nodes.inprocess import build_graph, graph_executor
 
     mapping = deep_merge(load_scenario_mapping(SCEN / "teleop.yaml"), {"duration": 600.0})
     ctx = rclpy.Context()
@@ -103,7 +103,7 @@ def test_teleop_in_real_time_moves_the_tool_forward():
                                                         m.pose.position.x, m.pose.position.z)), qos())
         drv.create_subscription(PoseStamped, TOPICS["ee_desired"],
                                 lambda m: desired.append((m.pose.position.x, m.pose.position.z)), qos())
-        ex = make_executor("single", context=ctx)
+        ex = make_executor(graph_executor(nodes), context=ctx)   # real time in one process: events
         for n in [*nodes.values(), drv]:
             ex.add_node(n)
 
@@ -116,9 +116,9 @@ def test_teleop_in_real_time_moves_the_tool_forward():
                     m.twist.linear.x = twist
                     pub.publish(m)
                     last = time.monotonic()
-                nodes["actuation"].spin_once(ex)   # the real-time actuation node steps its periods here
+                ex.spin_once(timeout_sec=0.01)   # the real-time actuation node's period timer steps its periods
 
-        spin_for(1.0)
+        spin_for(10.0, until=lambda: len(poses) > 0)   # the real-time start waits for the graph's readers
         assert poses, "no measured pose published"
         _, x0, z0 = poses[-1]
         spin_for(2.0, twist=0.1)                         # 0.1 m/s forward for 2 s of wall time
@@ -163,7 +163,7 @@ def test_start_conditions_are_exactly_the_graphs_subscriptions(tmp_path, name, v
 
     import rclpy
 
-    from ehm.nodes.inprocess import build_graph
+    from ehm.nodes.inprocess import build_graph, graph_executor
 
     mapping = _run(name, variant, 0.5)
     ctx = rclpy.Context()

@@ -58,7 +58,7 @@ def test_live_limits_in_real_time():
     from rclpy.parameter import Parameter
 
     from ehm.nodes.common import TOPICS, make_executor, qos
-    from ehm.nodes.inprocess import build_graph
+    from ehm.nodes.inprocess import build_graph, graph_executor
     from ehm.sim.build import machine_model
 
     mapping = _run("arm_square_8s", "C1", 600.0, {"mode": "realtime"})
@@ -74,14 +74,14 @@ def test_live_limits_in_real_time():
                                 lambda m: planned.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
                                                           np.array(m.velocity_min),
                                                           np.array(m.velocity_max), np.array(m.velocity))), qos())
-        ex = make_executor("single", context=ctx)
+        ex = make_executor(graph_executor(nodes), context=ctx)   # real time in one process: events
         for n in [*nodes.values(), drv]:
             ex.add_node(n)
 
         def spin_for(seconds):
             end = time.monotonic() + seconds
             while time.monotonic() < end:
-                nodes["actuation"].spin_once(ex)   # the real-time actuation node steps its periods here
+                ex.spin_once(timeout_sec=0.01)   # the real-time actuation node's period timer steps its periods
 
         def since(t0):   # samples computed more than 0.3 s after t0 (by their stamps: a backlog in this
             # test's deep subscription would deliver older ones late)

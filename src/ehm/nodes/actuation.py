@@ -4,8 +4,9 @@ states, in lockstep the state batches and /clock). Lockstep: the node owns time;
 (``node.wait_for``, from the schedule) it publishes the state of tick k and advances the plant to k+1 when
 the command stamped t_k has arrived; a command missing for ``node.lockstep_timeout`` (wall: a dead
 controller) → neutral valves, the run goes on. Realtime: once the graph is up (``node.wait_for``, the
-readers of the states, plan and setpoints) the node's spin loop steps the plant over every control period
-that is due (no rclpy timer: it drifts and skips periods under load), each period with the freshest valid
+readers of the states, plan and setpoints) the plant is stepped over every control period that is due
+(woken by the node's own spin loop in its process — precise wake-ups — or else by a wall timer; a late
+wake-up never skips a period, it steps all that are due), each period with the freshest valid
 command and its own published state stamped with the period's time t_k (:mod:`ehm.realtime.periods`); a
 command whose stamp (that of the state it was computed from) is older than ``node.input_timeout`` [s] →
 neutral. With ``node.period_record`` set the record of every period is written there at the end (npz).
@@ -60,6 +61,8 @@ class ActuationNode(LayerNode):
         if self.lockstep:
             self.ticker.max_ticks = DEAD_BATCH
             self.create_timer(0.02, self._lockstep_watch)
+        else:   # real time: a wall timer wakes the period steps, until a spin loop of its own takes over
+            self._period_timer = self.create_timer(self.dt, self._on_period_timer)
         self.get_logger().info(f"actuation: {self.scenario.plant.kind} plant {self.names}, mode {self.scenario.mode}, "
                                f"{self.setup.n_ticks} ticks of {self.dt * 1e3:.3g} ms")
 
@@ -118,10 +121,27 @@ class ActuationNode(LayerNode):
             self.periods = PeriodLog(self.setup.n_ticks + 1)
         self._publish_state()
 
+    def _on_period_timer(self) -> None:
+        """Real time, driven by any executor (an in-process graph, a test's own spin): the timer only wakes
+        the node; which periods are due and what each is stepped with is the period clock's, as in
+        :meth:`spin_once` (a late timer steps every period due, each with its own state)."""
+        if self.finished or self.done:
+            return
+        if self.clock is None:
+            self.gate.poll()
+        elif self.clock.until_next(time.time_ns()) <= 0:
+            self._realtime_step()
+
     def spin_once(self, executor) -> None:
-        """The process's spin loop (:func:`ehm.nodes.process.run_node`). Real time: serve the executor
+        """The process's spin loop (:func:`ehm.nodes.process.run_node`), which replaces the period timer
+        (cancelled at the first call: its wake-ups would only cost CPU). Real time: serve the executor
         until the next period is due (at most MAX_WAIT), then step every period due and serve the executor
         once more without waiting (its other work is served even when behind). Lockstep: one spin_once."""
+        timer = getattr(self, "_period_timer", None)
+        if timer is not None:
+            timer.cancel()
+            self.destroy_timer(timer)
+            self._period_timer = None
         if self.lockstep or self.finished or self.done:
             executor.spin_once(timeout_sec=0.05)
             return
