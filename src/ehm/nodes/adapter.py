@@ -18,11 +18,9 @@ from rclpy.node import Node
 from ehm.nodes.graph import node_setup
 from ehm.nodes.params import node_config, node_kwargs
 from ehm.nodes.process import stop_requested
-from ehm.nodes.qos import (NEWEST, QOS_DEPTH, control_publisher, control_subscription, decimated_subscription,
-                           latched_qos, qos)
+from ehm.nodes.qos import control_publisher, control_subscription, decimated_subscription, latched_qos, qos
 from ehm.nodes.topics import TOPICS, in_namespace
 from ehm.nodes.wiring import MESSAGES, QOS_CLASS
-from ehm.realtime.throttle import Throttled
 from ehm.sim.ticking import LayerTicker
 
 #: Wall period [s] of the lockstep watchdog (declares overdue inputs dead after node.lockstep_timeout).
@@ -62,12 +60,6 @@ class LayerNode(Node):
         self._port_publishers: dict[str, Any] = {}   # topic -> the rclpy publisher of a port
         #: realtime: the latest accepted value of every input
         self.latest: dict[str, Any] = {}
-        self._reject_log = self.throttled("error", 1.0)
-
-    def throttled(self, severity: str, period: float) -> Throttled:
-        """A log call of this node that costs nothing while throttled (:class:`ehm.realtime.throttle.Throttled`;
-        rclpy's own throttle inspects the caller's source file on every call: tens of ms at 1 kHz)."""
-        return Throttled(self.get_logger(), severity, period)
 
     # -- ports ------------------------------------------------------------------------------------------
     def topic(self, port: str) -> str:
@@ -115,26 +107,22 @@ class LayerNode(Node):
         self.ticker.act = self.act
         self.act(k, inputs)
 
-    def subscribe(self, port: str, callback: Callable, accept: Callable[[int], bool] | None = None,
-                  newest: bool = False):
+    def subscribe(self, port: str, callback: Callable, accept: Callable[[int], bool] | None = None):
         """Subscribe ``callback(msg)`` to a port; with ``accept(stamp_ns)`` only those messages are
-        deserialised (the others cost a raw callback); ``newest``: a history of one sample (the layers'
-        inputs in real time, :data:`ehm.nodes.qos.NEWEST`)."""
+        deserialised (the others cost a raw callback)."""
         cls = QOS_CLASS.get(port)
         if accept is not None:
-            return decimated_subscription(self, MESSAGES[port], self.topic(port), callback, self.options, accept,
-                                          newest)
+            return decimated_subscription(self, MESSAGES[port], self.topic(port), callback, self.options, accept)
         if cls == "control":
-            return control_subscription(self, MESSAGES[port], self.topic(port), callback, self.options, newest)
-        return self.create_subscription(MESSAGES[port], self.topic(port), callback, self._qos(cls, newest))
+            return control_subscription(self, MESSAGES[port], self.topic(port), callback, self.options)
+        return self.create_subscription(MESSAGES[port], self.topic(port), callback, self._qos(cls))
 
-    def _qos(self, cls, newest: bool = False):
+    def _qos(self, cls):
         if cls == "latched":
             return latched_qos()
-        depth = NEWEST if newest else QOS_DEPTH
         if cls == "fast":
-            return qos(depth, best_effort=self.options.best_effort)
-        return qos(10) if cls == "operator" else qos(depth)
+            return qos(best_effort=self.options.best_effort)
+        return qos(10) if cls == "operator" else qos()
 
     def input_topic(self, name: str) -> str:
         return self.topic(self.spec.input(name).topic_key(self.lockstep))
@@ -144,8 +132,7 @@ class LayerNode(Node):
         """Subscribe input ``name`` of the layer; returns its topic. ``convert(msg)`` raising ValueError
         rejects the message (logged "<what>: …", counted in ``errors``; see :meth:`_file`).
         Lockstep: filed by the tick of its stamp (``decimate``: only messages of ticks that need it are
-        deserialised); real time: a newest-sample subscription, kept as the latest value and handed to
-        ``on_value(value, msg)``."""
+        deserialised); real time: kept as the latest value and handed to ``on_value(value, msg)``."""
         spec = self.spec.input(name)
         port = spec.topic_key(self.lockstep)
 
@@ -156,7 +143,7 @@ class LayerNode(Node):
                     value = convert(msg)
                 except ValueError as exc:
                     self.errors += 1
-                    self._reject_log(lambda: f"{what}: {exc}")
+                    self.get_logger().error(f"{what}: {exc}", throttle_duration_sec=1.0)
                     value = REJECTED
             if self.lockstep:
                 self._file(name, self.schedule.tick_of(stamp_ns_of(msg)), value)
@@ -168,7 +155,7 @@ class LayerNode(Node):
         accept = None
         if decimate and self.lockstep:
             accept = lambda ns: spec.needed_at(self.schedule.tick_of(ns))  # noqa: E731
-        self.subscribe(port, callback, accept, newest=not self.lockstep)
+        self.subscribe(port, callback, accept)
         return self.topic(port)
 
     def _file(self, name: str, k: int, value) -> None:
@@ -288,13 +275,8 @@ class MeasurementPublisher:
 
         node = self.node
         js = state_msg(ns, node.names, meas, self.head_area, self.rod_area)
-        hs = hydraulics_msg(ns, node.names, meas, tipping_moment)
-        if node.lockstep:
-            self.pubs["cylinder_states"].publish(js)
-            self.pubs["hydraulics"].publish(hs)
-        else:   # real time: a controller that reads pressures acts once both are there: the state last
-            self.pubs["hydraulics"].publish(hs)
-            self.pubs["cylinder_states"].publish(js)
+        self.pubs["cylinder_states"].publish(js)
+        self.pubs["hydraulics"].publish(hydraulics_msg(ns, node.names, meas, tipping_moment))
         planner_tick = node.schedule.is_planner_tick(k)
         if planner_tick:
             self.pubs["planner_rate_states"].publish(js)
@@ -307,7 +289,7 @@ class MeasurementPublisher:
 
 
 class StartGate:
-    """Start-up and end of the node that owns time (actuation), both modes: ``start()`` is called once every
+    """Lockstep start-up and end of the node that owns time (actuation): ``start()`` is called once every
     ``node.wait_for`` condition ("topic:count" subscribers, derived from the schedule) has held for
     ``node.settle_time``; after ``node.startup_timeout`` without that the node fails (exit code 3)."""
 
@@ -337,10 +319,9 @@ class StartGate:
                 self._t_ready = now
             elif now - self._t_ready >= node.options.settle_time:
                 self.started = True
-                node.get_logger().info(f"graph ready: {'lockstep' if node.lockstep else 'real time'} starts")
+                node.get_logger().info("graph ready: lockstep starts")
                 self.start()
-                if node.ticker is not None:
-                    node.ticker.inputs.start_wait()   # a controller silent from the start is overdue too
+                node.ticker.inputs.start_wait()   # a controller silent from the start is overdue too
         elif now - self._t0 > node.options.startup_timeout:
             node.get_logger().fatal(f"graph not ready after {node.options.startup_timeout} s "
                                     f"(wait_for {list(node.options.wait_for)})")
