@@ -41,6 +41,9 @@ def main(argv=None) -> int:
     ap.add_argument("--drop-seed", type=int, default=0, help="seed of the message-loss injection")
     ap.add_argument("--no-pin", action="store_true",
                     help="do not pin the actuation and controller nodes to a CPU each (pinned by default)")
+    ap.add_argument("--no-rt-profile", action="store_true",
+                    help="real-time mode: no real-time profile (config/realtime.yaml: SCHED_FIFO, mlockall, "
+                         "gc freeze, pinning) for the nodes of the 1 kHz chain")
     ap.add_argument("--no-description", action="store_true",
                     help="do not start the description node (/joint_states, /tf, /robot_description, markers)")
     ap.add_argument("--single-process", action="store_true",
@@ -95,6 +98,7 @@ def _run(a) -> int:
                                     overrides=overrides, domain_id=a.domain_id,
                                     single_process=a.single_process, pin=not a.no_pin,
                                     description=not a.no_description, hosts=a.hosts, namespace=a.namespace,
+                                    rt_profile=not a.no_rt_profile,
                                     node_options={"all": {"best_effort": a.best_effort, "drop_fraction": a.drop,
                                                           "drop_seed": a.drop_seed}})
     except (ConfigError, ValueError, FileNotFoundError) as exc:

@@ -59,23 +59,22 @@ class RunResult:
         return not self.died and not self.interrupted and self.exit_codes.get("actuation") == 0
 
 
-def realtime_wait_for(record: bool, scenario) -> list[str]:
-    """Subscriber counts the CAN bridge node (in the actuation node's place) waits for before it starts a
-    real-time run: the state's readers (controller, planner, command node) and the plan's and the
-    setpoints' (a node still compiling its kernels would otherwise miss the run's start)."""
-    from ehm.sim.build import build_controller, controller_reads_pressures
+def realtime_wait_for(record: bool, scenario, extra_readers=()) -> list[str]:
+    """Subscriber counts the real-time actuation node (or the CAN bridge node in its place) waits for
+    before it starts a real-time run (else the first seconds ran with no planner, valves neutral):
+    :func:`ehm.sim.schedule.realtime_wait_for_conditions`."""
+    from ehm.sim.schedule import realtime_wait_for_conditions
 
-    r = 1 if record else 0
-    h = 1 if controller_reads_pressures(build_controller(scenario)) else 0
-    h += 1 if scenario.planner.bounds == "machine" else 0     # the planner's machine-derived bounds
-    return [f"/ehm/cylinder_states:{3 + r}", f"/ehm/hydraulics:{h + r}", f"/ehm/planned:{1 + r}",
-            f"/ehm/setpoints:{1 + r}"]
+    return realtime_wait_for_conditions(record, scenario, extra_readers)
 
 
 #: Scheduling niceness per node process. The recorder is outside the lockstep chain: on a busy machine it
 #: yields the CPU to the nodes the tick waits for and catches up from its 10 s keep-last history (a
 #: recorder that falls further behind loses its oldest messages, never slows the control loop).
 NICENESS = {"recorder": 10, "description": 10}
+#: Nodes that get the real-time profile (config/realtime.yaml) in real-time mode: the 1 kHz chain and the
+#: layers above it (not in a run over CAN, see GraphRun.profiled).
+PROFILE_NODES = ("actuation", "controller", "planner", "command")
 
 
 def pinned_cpus(pin: bool) -> dict[str, set[int]]:
@@ -146,12 +145,16 @@ class GraphRun:
 
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
                  domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True,
-                 description: bool = True, hosts: dict[str, str] | None = None, namespace: str | None = None):
+                 description: bool = True, hosts: dict[str, str] | None = None, namespace: str | None = None,
+                 rt_profile: bool | str = True):
         self.name = name
         from ehm.sim.schedule import DEFAULT_NAMESPACE, check_namespace
 
         #: the ROS namespace of the whole graph (topics /<namespace>/cylinder_states, ..., nodes /<namespace>/controller)
         self.namespace = check_namespace(namespace) if namespace else DEFAULT_NAMESPACE
+        #: real-time mode: hand the nodes of PROFILE_NODES the real-time profile (ehm.realtime.profile):
+        #: True the shipped one (config/realtime.yaml), a path another profile file, False none
+        self.rt_profile = rt_profile
         #: node -> network namespace it runs in (``ip netns exec``), see :func:`host_command`
         self.hosts = dict(hosts or {})
         unknown = sorted(set(self.hosts) - set(NODES + TOOL_NODES))
@@ -196,14 +199,15 @@ class GraphRun:
                        "run": {"name": self.name, "scenario": self.resolved}}   # the bag's run record
             else:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
+                tools = [p for t in (TOOL_NODES if self.description else ()) for p in TOOL_READS[t]]
                 if node in NODES and self.scenario.mode == "sim":
                     # the actuation node starts the lockstep on these; every layer node also waits for its
                     # own publishers to have matched them before its first output (LayerNode._first_act)
-                    tools = TOOL_NODES if self.description else ()
-                    opts.setdefault("wait_for", wait_for_conditions(
-                        self.record, self.scenario, [p for t in tools for p in TOOL_READS[t]]))
-                elif node == "actuation" and self.scenario.actuation.kind == "can":
-                    opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario))
+                    opts.setdefault("wait_for", wait_for_conditions(self.record, self.scenario, tools))
+                elif node == "actuation":   # real time (direct or over CAN) starts once the graph is up
+                    opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario, tools))
+                    if self.scenario.actuation.kind != "can":
+                        opts.setdefault("period_record", str(self.out / "periods.npz"))
                 cfg = {"scenario": self.resolved, "node": opts}
             f = pdir / f"{node}.yaml"
             # keyed /** (any node name, any namespace): the file is passed to this node's process only, so a
@@ -235,13 +239,36 @@ class GraphRun:
             self.logs[node] = log
             fh = open(log, "wb")  # noqa: SIM115 - closed in stop()
             nice, cpus = NICENESS.get(node, 0), pins.get(node)
+            node_env_ = env
+            if self.profiled(node):
+                from ehm.realtime.profile import PRIORITY_CAP_ENV, PROFILE_ENV
+
+                node_env_ = {**env, PROFILE_ENV: node if self.rt_profile is True else f"{node}:{self.rt_profile}"}
+                if self.priority_cap() is not None:
+                    node_env_[PRIORITY_CAP_ENV] = str(self.priority_cap())
             self.procs[node] = subprocess.Popen(
                 host_command(self.hosts.get(node),
                              [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "-r",
                               f"__ns:={self.namespace}", "--params-file", str(f)]),
-                stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True,
+                stdout=fh, stderr=subprocess.STDOUT, env=node_env_, cwd=str(REPO_ROOT), start_new_session=True,
                 preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
             fh.close()
+
+    def profiled(self, node: str) -> bool:
+        """Whether ``node`` gets the real-time profile: real-time mode, profile on, a node of the chain (not the
+        CAN bridge node, which has its own priority). Over CAN the profile's priorities are capped below the
+        bridge's (:meth:`priority_cap`)."""
+        return (bool(self.rt_profile) and self.scenario.mode != "sim" and node in PROFILE_NODES
+                and not (node == "actuation" and self.scenario.actuation.kind == "can"))
+
+    def priority_cap(self) -> int | None:
+        """Over CAN: the highest priority a profiled node may take, one below the bridge's SCHED_FIFO
+        (actuation.bridge_fifo; the simulated ECU is above it). With the profile's own priorities the
+        planner (60) and controller (80) starved the bridge (40): the ECU lost its heartbeat and the 9 s run
+        stalled past 300 s; on the plain scheduler they were starved themselves (RMS 122 mm)."""
+        if self.scenario.actuation.kind != "can":
+            return None
+        return max(1, int(self.scenario.actuation.bridge_fifo) - 1)
 
     def started(self) -> bool:
         """True once the actuation node has started the run (lockstep: the graph was complete)."""
@@ -404,7 +431,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
                       domain_id: int | None = None, single_process: bool = False,
                       node_options: dict | None = None, pin: bool = True,
                       description: bool = True, hosts: dict[str, str] | None = None,
-                      namespace: str | None = None) -> list[RunResult]:
+                      namespace: str | None = None, rt_profile: bool = True) -> list[RunResult]:
     """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>); the graph
     under ROS namespace ``namespace`` (default /ehm)."""
     from ehm.sim.scenario import deep_merge
@@ -426,7 +453,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
     for v in selected:
         g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
                      domain_id=domain_id, extra_node_options=node_options, pin=pin, description=description,
-                     hosts=hosts, namespace=namespace)
+                     hosts=hosts, namespace=namespace, rt_profile=rt_profile)
         if single_process:
             results.append(g.run_single_process(timeout=timeout))
         else:

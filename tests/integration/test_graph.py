@@ -88,7 +88,7 @@ def test_teleop_in_real_time_moves_the_tool_forward():
     from geometry_msgs.msg import PoseStamped, TwistStamped
 
     from ehm.nodes.common import TOPICS, header, make_executor, qos
-    from ehm.nodes.inprocess import build_graph
+    from ehm.nodes.inprocess import build_graph, graph_executor
 
     mapping = deep_merge(load_scenario_mapping(SCEN / "teleop.yaml"), {"duration": 600.0})
     ctx = rclpy.Context()
@@ -98,11 +98,12 @@ def test_teleop_in_real_time_moves_the_tool_forward():
         drv = rclpy.create_node("teleop_driver", context=ctx)
         pub = drv.create_publisher(TwistStamped, TOPICS["cmd_vel"], qos(10))
         poses, desired = [], []
-        drv.create_subscription(PoseStamped, TOPICS["ee_measured"],
-                                lambda m: poses.append((m.pose.position.x, m.pose.position.z)), qos())
+        drv.create_subscription(PoseStamped, TOPICS["ee_measured"],   # (stamp [s], x, z); 100 Hz in real time
+                                lambda m: poses.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+                                                        m.pose.position.x, m.pose.position.z)), qos())
         drv.create_subscription(PoseStamped, TOPICS["ee_desired"],
                                 lambda m: desired.append((m.pose.position.x, m.pose.position.z)), qos())
-        ex = make_executor("single", context=ctx)
+        ex = make_executor(graph_executor(nodes), context=ctx)   # real time in one process: events
         for n in [*nodes.values(), drv]:
             ex.add_node(n)
 
@@ -115,30 +116,34 @@ def test_teleop_in_real_time_moves_the_tool_forward():
                     m.twist.linear.x = twist
                     pub.publish(m)
                     last = time.monotonic()
-                ex.spin_once(timeout_sec=0.01)
+                ex.spin_once(timeout_sec=0.01)   # the real-time actuation node's period timer steps its periods
 
-        spin_for(1.0)
+        spin_for(10.0, until=lambda: len(poses) > 0)   # the real-time start waits for the graph's readers
         assert poses, "no measured pose published"
-        x0, z0 = poses[-1]
+        _, x0, z0 = poses[-1]
         spin_for(2.0, twist=0.1)                         # 0.1 m/s forward for 2 s of wall time
-        n_stop = len(poses)
+        t_stop = poses[-1][0]
 
-        def at_rest():                                   # last 300 samples (0.3 s of plant time) within 0.5 mm
-            if len(poses) < n_stop + 1000:
+        def last_window():                               # the poses of the last 0.3 s of plant time
+            p = np.array(poses)
+            return p[p[:, 0] >= p[-1, 0] - 0.3][:, 1:]
+
+        def at_rest():                                   # 1 s after the stop, the last 0.3 s within 0.5 mm
+            if poses[-1][0] < t_stop + 1.0:
                 return False
-            xs = np.array(poses[-300:])
-            return bool(np.ptp(xs[:, 0]) < 5e-4 and np.ptp(xs[:, 1]) < 5e-4)
+            xs = last_window()
+            return bool(len(xs) >= 10 and np.ptp(xs[:, 0]) < 5e-4 and np.ptp(xs[:, 1]) < 5e-4)
 
         spin_for(20.0, until=at_rest)
         rest = at_rest()
-        x1, z1 = poses[-1]
+        _, x1, z1 = poses[-1]
         xd, zd = desired[-1]
         ex.shutdown()
         for n in [*nodes.values(), drv]:
             n.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
-    span = np.ptp(np.array(poses[-300:]), axis=0)
+    span = np.ptp(last_window(), axis=0)
     assert rest, f"the tool did not come to rest after the teleop timeout (last 0.3 s span {span} m)"
     # moved clearly forward (at most 0.2 m were commanded; the plant may run behind the wall clock)
     assert 0.02 < x1 - x0 < 0.25, (x0, x1)
@@ -158,7 +163,7 @@ def test_start_conditions_are_exactly_the_graphs_subscriptions(tmp_path, name, v
 
     import rclpy
 
-    from ehm.nodes.inprocess import build_graph
+    from ehm.nodes.inprocess import build_graph, graph_executor
 
     mapping = _run(name, variant, 0.5)
     ctx = rclpy.Context()

@@ -58,7 +58,7 @@ def test_live_limits_in_real_time():
     from rclpy.parameter import Parameter
 
     from ehm.nodes.common import TOPICS, make_executor, qos
-    from ehm.nodes.inprocess import build_graph
+    from ehm.nodes.inprocess import build_graph, graph_executor
     from ehm.sim.build import machine_model
 
     mapping = _run("arm_square_8s", "C1", 600.0, {"mode": "realtime"})
@@ -70,18 +70,21 @@ def test_live_limits_in_real_time():
         drv = rclpy.create_node("limits_driver", context=ctx)
         planned = []
         drv.create_subscription(CylinderTrajectory, TOPICS["planned"],
-                                lambda m: planned.append((time.monotonic(), np.array(m.velocity_min),
+                                # (stamp [s]: the planner's clock when it computed the sample, bounds, velocity)
+                                lambda m: planned.append((m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec,
+                                                          np.array(m.velocity_min),
                                                           np.array(m.velocity_max), np.array(m.velocity))), qos())
-        ex = make_executor("single", context=ctx)
+        ex = make_executor(graph_executor(nodes), context=ctx)   # real time in one process: events
         for n in [*nodes.values(), drv]:
             ex.add_node(n)
 
         def spin_for(seconds):
             end = time.monotonic() + seconds
             while time.monotonic() < end:
-                ex.spin_once(timeout_sec=0.01)
+                ex.spin_once(timeout_sec=0.01)   # the real-time actuation node's period timer steps its periods
 
-        def since(t0):
+        def since(t0):   # samples computed more than 0.3 s after t0 (by their stamps: a backlog in this
+            # test's deep subscription would deliver older ones late)
             return [p for p in planned if p[0] > t0 + 0.3]
 
         planner = nodes["planner"]
@@ -99,7 +102,7 @@ def test_live_limits_in_real_time():
             assert not res[0].successful and "rejected" in res[0].reason
         assert planner.layer.planner.operator_limit.speed_scale == 1.0
 
-        t0 = time.monotonic()
+        t0 = time.time()   # the ROS system clock of the stamps
         assert planner.set_parameters([Parameter("limits.speed_scale", value=0.5)])[0].successful
         spin_for(1.5)
         late = since(t0)
@@ -107,7 +110,7 @@ def test_live_limits_in_real_time():
         for _, lo, hi, v in late:
             assert np.all(hi <= 0.5 * vmax + 1e-12) and np.all(lo >= 0.5 * vmin - 1e-12)
         # caps above the machine's bounds and scale 1: the machine's bounds again, never wider
-        t1 = time.monotonic()
+        t1 = time.time()
         assert planner.set_parameters([Parameter("limits.speed_scale", value=1.0),
                                        Parameter("limits.speed_cap", value=[1.0, 1.0, 1.0])])[0].successful
         spin_for(1.0)

@@ -18,7 +18,7 @@ import pytest
 import rclpy
 
 from ehm.nodes.common import TOPICS, make_executor, qos, time_to_ns
-from ehm.nodes.inprocess import build_graph
+from ehm.nodes.inprocess import build_graph, graph_executor
 from ehm.nodes.qos import latched_qos
 from ehm.sim.scenario import deep_merge, load_scenario_mapping
 from ros_helpers import ros_context, spin_until
@@ -125,7 +125,7 @@ def test_a_graph_started_during_an_active_estop_never_moves(tmp_path):
         probe = Probe(ctx)
         probe.estop.publish(Bool(data=True))
         nodes = build_graph(_case1(1.0), tmp_path / "bag", context=ctx)
-        ex = make_executor("single", context=ctx)
+        ex = make_executor(graph_executor(nodes), context=ctx)
         for n in [*nodes.values(), probe.node]:
             ex.add_node(n)
         try:
@@ -151,7 +151,7 @@ def _run_with_rogue(mapping: dict, appear_s: float, leave_s: float, timeout: flo
         probe = Probe(ctx)
         nodes = build_graph(mapping, None, context=ctx)
         act = nodes["actuation"]
-        ex = make_executor("single", context=ctx)
+        ex = make_executor(graph_executor(nodes), context=ctx)
         for n in [*nodes.values(), probe.node]:
             ex.add_node(n)
         rogue, gone, stopped, seen, last_ns = None, False, [], set(), -1
@@ -237,7 +237,7 @@ def test_missing_operator_heartbeat_stops_the_machine_in_real_time():
     with ros_context() as ctx:
         probe = Probe(ctx)
         nodes = build_graph(mapping, None, context=ctx)
-        ex = make_executor("single", context=ctx)
+        ex = make_executor(graph_executor(nodes), context=ctx)
         for n in [*nodes.values(), probe.node]:
             ex.add_node(n)
         layers = ("command", "planner", "controller", "actuation")

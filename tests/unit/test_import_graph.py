@@ -20,7 +20,7 @@ SRC = Path(__file__).resolve().parents[2] / "src"
 
 #: packages/modules that must stay free of ROS and of the node/runner layers (Pure core, thin nodes)
 CORES = ("ehm.sim", "ehm.command", "ehm.planning", "ehm.control", "ehm.plant", "ehm.kinematics",
-         "ehm.signals", "ehm.config", "ehm.rosparams", "ehm.jit", "ehm.rundata")
+         "ehm.signals", "ehm.config", "ehm.rosparams", "ehm.jit", "ehm.rundata", "ehm.realtime")
 FORBIDDEN_FOR_CORES = ("rclpy", "ehm.nodes", "ehm.runner", "ehm_msgs", "sensor_msgs", "geometry_msgs",
                        "std_msgs", "rosgraph_msgs", "builtin_interfaces")
 

@@ -15,7 +15,7 @@ from ehm.sim.loop import ClosedLoop
 from ehm.sim.scenario import (deep_merge, expand_variants, load_scenario_mapping, resolve_scenario,
                               scenario_from_mapping, unresolved)
 from ehm.sim.schedule import PORTS, layer_specs, reads_pressures
-from ehm.sim.ticking import LayerTicker, catch_up
+from ehm.sim.ticking import LayerTicker
 from ehm.signals import CylinderMeasurement, PlannedSample
 
 SCEN = REPO_ROOT / "config" / "scenarios"
@@ -174,13 +174,6 @@ def test_ticker_with_max_ticks_goes_on_per_watch_call_once_an_input_is_dead():
     tk.watch()
     tk.watch()
     assert acted == list(range(35)) and tk.finished
-
-
-def test_catch_up_integrates_whole_periods_and_skips_beyond_the_limit():
-    assert catch_up(0.0105, 0.001, 8, 5) == (2, 0.0)
-    steps, skipped = catch_up(0.1, 0.001, 0, 5)
-    assert steps == 5 and skipped == pytest.approx(0.095)
-    assert catch_up(0.001, 0.001, 4, 5) == (0, 0.0)
 
 
 # --- the control layer's safety behaviour ------------------------------------------------------------------

@@ -18,9 +18,11 @@ from rclpy.node import Node
 from ehm.nodes.graph import node_setup
 from ehm.nodes.params import node_config, node_kwargs
 from ehm.nodes.process import stop_requested
-from ehm.nodes.qos import control_publisher, control_subscription, decimated_subscription, latched_qos, qos
+from ehm.nodes.qos import (NEWEST, QOS_DEPTH, control_publisher, control_subscription, decimated_subscription,
+                           latched_qos, qos)
 from ehm.nodes.topics import TOPICS, in_namespace
 from ehm.nodes.wiring import MESSAGES, QOS_CLASS
+from ehm.realtime.throttle import Throttled
 from ehm.sim.ticking import LayerTicker
 
 #: Wall period [s] of the lockstep watchdog (declares overdue inputs dead after node.lockstep_timeout).
@@ -60,6 +62,12 @@ class LayerNode(Node):
         self._port_publishers: dict[str, Any] = {}   # topic -> the rclpy publisher of a port
         #: realtime: the latest accepted value of every input
         self.latest: dict[str, Any] = {}
+        self._reject_log = self.throttled("error", 1.0)
+
+    def throttled(self, severity: str, period: float) -> Throttled:
+        """A log call of this node that costs nothing while throttled (:class:`ehm.realtime.throttle.Throttled`;
+        rclpy's own throttle inspects the caller's source file on every call: tens of ms at 1 kHz)."""
+        return Throttled(self.get_logger(), severity, period)
 
     # -- ports ------------------------------------------------------------------------------------------
     def topic(self, port: str) -> str:
@@ -107,22 +115,26 @@ class LayerNode(Node):
         self.ticker.act = self.act
         self.act(k, inputs)
 
-    def subscribe(self, port: str, callback: Callable, accept: Callable[[int], bool] | None = None):
+    def subscribe(self, port: str, callback: Callable, accept: Callable[[int], bool] | None = None,
+                  newest: bool = False):
         """Subscribe ``callback(msg)`` to a port; with ``accept(stamp_ns)`` only those messages are
-        deserialised (the others cost a raw callback)."""
+        deserialised (the others cost a raw callback); ``newest``: a history of one sample (the layers'
+        inputs in real time, :data:`ehm.nodes.qos.NEWEST`)."""
         cls = QOS_CLASS.get(port)
         if accept is not None:
-            return decimated_subscription(self, MESSAGES[port], self.topic(port), callback, self.options, accept)
+            return decimated_subscription(self, MESSAGES[port], self.topic(port), callback, self.options, accept,
+                                          newest)
         if cls == "control":
-            return control_subscription(self, MESSAGES[port], self.topic(port), callback, self.options)
-        return self.create_subscription(MESSAGES[port], self.topic(port), callback, self._qos(cls))
+            return control_subscription(self, MESSAGES[port], self.topic(port), callback, self.options, newest)
+        return self.create_subscription(MESSAGES[port], self.topic(port), callback, self._qos(cls, newest))
 
-    def _qos(self, cls):
+    def _qos(self, cls, newest: bool = False):
         if cls == "latched":
             return latched_qos()
+        depth = NEWEST if newest else QOS_DEPTH
         if cls == "fast":
-            return qos(best_effort=self.options.best_effort)
-        return qos(10) if cls == "operator" else qos()
+            return qos(depth, best_effort=self.options.best_effort)
+        return qos(10) if cls == "operator" else qos(depth)
 
     def input_topic(self, name: str) -> str:
         return self.topic(self.spec.input(name).topic_key(self.lockstep))
@@ -132,7 +144,8 @@ class LayerNode(Node):
         """Subscribe input ``name`` of the layer; returns its topic. ``convert(msg)`` raising ValueError
         rejects the message (logged "<what>: …", counted in ``errors``; see :meth:`_file`).
         Lockstep: filed by the tick of its stamp (``decimate``: only messages of ticks that need it are
-        deserialised); real time: kept as the latest value and handed to ``on_value(value, msg)``."""
+        deserialised); real time: a newest-sample subscription, kept as the latest value and handed to
+        ``on_value(value, msg)``."""
         spec = self.spec.input(name)
         port = spec.topic_key(self.lockstep)
 
@@ -143,7 +156,7 @@ class LayerNode(Node):
                     value = convert(msg)
                 except ValueError as exc:
                     self.errors += 1
-                    self.get_logger().error(f"{what}: {exc}", throttle_duration_sec=1.0)
+                    self._reject_log(lambda: f"{what}: {exc}")
                     value = REJECTED
             if self.lockstep:
                 self._file(name, self.schedule.tick_of(stamp_ns_of(msg)), value)
@@ -155,7 +168,7 @@ class LayerNode(Node):
         accept = None
         if decimate and self.lockstep:
             accept = lambda ns: spec.needed_at(self.schedule.tick_of(ns))  # noqa: E731
-        self.subscribe(port, callback, accept)
+        self.subscribe(port, callback, accept, newest=not self.lockstep)
         return self.topic(port)
 
     def _file(self, name: str, k: int, value) -> None:
@@ -275,8 +288,13 @@ class MeasurementPublisher:
 
         node = self.node
         js = state_msg(ns, node.names, meas, self.head_area, self.rod_area)
-        self.pubs["cylinder_states"].publish(js)
-        self.pubs["hydraulics"].publish(hydraulics_msg(ns, node.names, meas, tipping_moment))
+        hs = hydraulics_msg(ns, node.names, meas, tipping_moment)
+        if node.lockstep:
+            self.pubs["cylinder_states"].publish(js)
+            self.pubs["hydraulics"].publish(hs)
+        else:   # real time: a controller that reads pressures acts once both are there: the state last
+            self.pubs["hydraulics"].publish(hs)
+            self.pubs["cylinder_states"].publish(js)
         planner_tick = node.schedule.is_planner_tick(k)
         if planner_tick:
             self.pubs["planner_rate_states"].publish(js)
@@ -289,7 +307,7 @@ class MeasurementPublisher:
 
 
 class StartGate:
-    """Lockstep start-up and end of the node that owns time (actuation): ``start()`` is called once every
+    """Start-up and end of the node that owns time (actuation), both modes: ``start()`` is called once every
     ``node.wait_for`` condition ("topic:count" subscribers, derived from the schedule) has held for
     ``node.settle_time``; after ``node.startup_timeout`` without that the node fails (exit code 3)."""
 
@@ -319,9 +337,10 @@ class StartGate:
                 self._t_ready = now
             elif now - self._t_ready >= node.options.settle_time:
                 self.started = True
-                node.get_logger().info("graph ready: lockstep starts")
+                node.get_logger().info(f"graph ready: {'lockstep' if node.lockstep else 'real time'} starts")
                 self.start()
-                node.ticker.inputs.start_wait()   # a controller silent from the start is overdue too
+                if node.ticker is not None:
+                    node.ticker.inputs.start_wait()   # a controller silent from the start is overdue too
         elif now - self._t0 > node.options.startup_timeout:
             node.get_logger().fatal(f"graph not ready after {node.options.startup_timeout} s "
                                     f"(wait_for {list(node.options.wait_for)})")

@@ -11,6 +11,9 @@ stamped t_k have arrived (the schedule's controller layer); a plan that does not
 a plan older than ``node.input_timeout`` [s] or invalid feedback → valves neutral and an error log;
 /ehm/estop true → valves neutral every tick, the controller's state frozen. The tank pressure comes with
 /ehm/hydraulics (no machine file is read here).
+Real time: newest-sample inputs; each command is computed on the arrival of a state, at the time of its
+stamp, and stamped with it (the actuation node and the analysis measure its age from there); a plan is
+taken from the first state at or after its stamp, so that the reference is never propagated backwards.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import sys
 from ehm.nodes.adapter import LayerNode, stamp_ns_of
 from ehm.nodes.convert import controller_state_msg, measurement_from_msgs, planned_from_msg, valve_msg
 from ehm.nodes.process import run_node
+from ehm.realtime.plan_gate import PlanGate
 from ehm.signals import Reference
 from ehm.sim import build
 from ehm.sim.layers import ControlLayer
@@ -44,9 +48,13 @@ class ControllerNode(LayerNode):
         self.pub_state = self.publisher("controller_state")
         self.subscribe_input("state", on_value=self._realtime_tick)
         if self.reads_hydraulics:
-            self.subscribe_input("hyd")
+            self.subscribe_input("hyd", on_value=self._realtime_hyd)
+        self._acted_ns = None   # real time: stamp of the last state acted on
         self.subscribe_input("plan", lambda m: planned_from_msg(self.names, m), "rejected planned sample",
                              on_value=self._realtime_plan)
+        self._plans = PlanGate()   # real time: the plans not yet in force
+        self._log_invalid, self._log_stale = self.throttled("error", 1.0), self.throttled("error", 1.0)
+        self._log_no_plan = self.throttled("info", float("inf"))
         from ehm.nodes.safety import StepTally
 
         self.tally = StepTally()   # /diagnostics: neutral ticks by reason, saturation share
@@ -81,24 +89,37 @@ class ControllerNode(LayerNode):
             error = str(exc)
         step = self.layer.step(t, meas, self.dt, self.estop, self.options.input_timeout, error)
         self.tally.add(step)
-        log = self.get_logger()
         if step.neutral == "invalid feedback":
-            log.error(f"invalid feedback: {step.detail}: valves neutral", throttle_duration_sec=1.0)
+            self._log_invalid(lambda: f"invalid feedback: {step.detail}: valves neutral")
         elif step.neutral == "no plan":
-            log.info(f"{step.detail}: valves neutral", once=True)
+            self._log_no_plan(lambda: f"{step.detail}: valves neutral")
         elif step.neutral == "plan stale":
-            log.error(f"{step.detail}: valves neutral", throttle_duration_sec=1.0)
+            self._log_stale(lambda: f"{step.detail}: valves neutral")
         self.pub_cmd.publish(valve_msg(ns, self.names, step.output.command, step.output.mode))
         self.pub_state.publish(controller_state_msg(ns, self.kind, self.names, step.reference, step.output,
                                                     self.truth.at(t)))
 
     # -- realtime ---------------------------------------------------------------------------------------
     def _realtime_plan(self, sample, msg) -> None:
-        self.layer.set_plan(stamp_ns_of(msg) / 1e9, sample)
+        self._plans.put(stamp_ns_of(msg) / 1e9, sample)
 
-    def _realtime_tick(self, js, _msg) -> None:
-        ns = self.get_clock().now().nanoseconds
-        self._control(ns, ns / 1e9, js, self.latest.get("hyd"))
+    def _realtime_hyd(self, hs, msg) -> None:
+        js = self.latest.get("state")
+        if js is not None:
+            self._realtime_tick(js, js)
+
+    def _realtime_tick(self, js, msg) -> None:
+        """Act on the newest state once the hydraulic state of its period is there too (the law reads
+        both; a lost one skips that period: the actuation node holds the previous command over it)."""
+        ns = stamp_ns_of(msg)   # the state's own time: the command answers it and carries its stamp
+        hs = self.latest.get("hyd")
+        if ns == self._acted_ns or (self.reads_hydraulics and (hs is None or stamp_ns_of(hs) < ns)):
+            return
+        self._acted_ns = ns
+        t = ns / 1e9
+        if (plan := self._plans.take(t)) is not None:
+            self.layer.set_plan(*plan)
+        self._control(ns, t, js, hs)
 
 
 def main(argv=None) -> int:

@@ -28,6 +28,8 @@ class NodeOptions:
     /ehm/cylinder_states, /ehm/hydraulics) instead of reliable; all nodes of a graph must agree.
     drop_fraction / drop_seed: fault injection — each message this node publishes on a control topic is
     dropped with this probability (seeded); real-time mode only (the lockstep needs every message).
+    period_record: real time, actuation node: file (npz) for the record of every control period
+    (:class:`ehm.realtime.periods.PeriodLog`); empty: none.
     authorised_publishers: node names (or /ns/name) that may publish on the controller's and the actuation
     node's inputs besides the node wired to (a test driver or a hardware-in-the-loop tool;
     :mod:`ehm.nodes.safety`).
@@ -42,6 +44,7 @@ class NodeOptions:
     best_effort: bool = False
     drop_fraction: float = 0.0
     drop_seed: int = 0
+    period_record: str = ""
     authorised_publishers: tuple[str, ...] = ()
 
     def validate(self):

@@ -12,7 +12,7 @@ from typing import Any, Mapping, Optional
 
 from ehm.nodes.common import make_executor, parameter_overrides
 from ehm.nodes.topics import TOOL_READS
-from ehm.sim.schedule import wait_for_conditions
+from ehm.sim.schedule import realtime_wait_for_conditions, wait_for_conditions
 from ehm.sim.scenario import resolve_scenario, scenario_from_mapping
 
 
@@ -49,11 +49,14 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
         from ehm.nodes.description import DescriptionNode
 
         classes = {"description": DescriptionNode, **classes}
+    sc = scenario_from_mapping(mapping)
     for name, cls in classes.items():
         opts = {**common, **extra.get(name, {})}
-        if name != "recorder":   # the actuation node starts on them; the others match them first
-            tools = [p for t in classes if t in TOOL_READS for p in TOOL_READS[t]]
-            opts.setdefault("wait_for", wait_for_conditions(record is not None, scenario_from_mapping(mapping), tools))
+        tools = [p for t in classes if t in TOOL_READS for p in TOOL_READS[t]]
+        if sc.mode == "sim":   # the actuation node starts on them; the others match them first
+            opts.setdefault("wait_for", wait_for_conditions(record is not None, sc, tools))
+        elif name == "actuation":
+            opts.setdefault("wait_for", realtime_wait_for_conditions(record is not None, sc, tools))
         if name == "actuation":
             opts.setdefault("settle_time", 0.2)
         cfg = {"scenario": dict(mapping), "node": opts}
@@ -61,16 +64,25 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     return nodes
 
 
-def spin_graph(nodes: dict, executor: str = "single", context=None, timeout: float = 600.0) -> bool:
-    """Spin all nodes until the actuation node is done; returns False on timeout."""
-    ex = make_executor(executor, context=context)
+def graph_executor(nodes: dict) -> str:
+    """The executor an in-process graph is spun with by default: "events" in real time (rclpy's events
+    executor serves the 1 kHz callbacks of all the process's nodes; with the single-threaded one, whose wait
+    set is rebuilt for every callback, case 1 PID recorded 1237 of 3000 states in 3 s and the plan moved
+    16 mm instead of 0.33 m), "single" in lockstep (either gives the same bits)."""
+    return "single" if nodes["actuation"].lockstep else "events"
+
+
+def spin_graph(nodes: dict, executor: str | None = None, context=None, timeout: float = 600.0) -> bool:
+    """Spin all nodes until the actuation node is done; returns False on timeout. ``executor``: "single"
+    | "events" (default: :func:`graph_executor`)."""
+    ex = make_executor(executor or graph_executor(nodes), context=context)
     for n in nodes.values():
         ex.add_node(n)
     deadline = time.monotonic() + timeout
     ok = True
     try:
         while not nodes["actuation"].done:
-            ex.spin_once(timeout_sec=0.05)
+            ex.spin_once(timeout_sec=0.05)   # real time: the actuation node's period timer wakes its steps
             if time.monotonic() > deadline:
                 ok = False
                 break
@@ -87,7 +99,7 @@ def spin_graph(nodes: dict, executor: str = "single", context=None, timeout: flo
     return ok
 
 
-def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str = "single",
+def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str | None = None,
                   timeout: float = 600.0, node_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
                   run_name: str = "", description: bool = False, namespace: Optional[str] = None) -> bool:
     """Init rclpy, run the graph of one scenario run in this process, shut down. True if it completed."""

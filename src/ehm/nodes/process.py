@@ -90,6 +90,22 @@ def _alive(pid: int) -> bool:
         return True
 
 
+def _apply_realtime_profile(node) -> None:
+    """The real-time profile the runner handed this process (``EHM_RT_PROFILE``, :mod:`ehm.realtime.profile`),
+    after the node's set-up: one warning where the OS does not permit it, the summary as an info line.
+    Under SCHED_FIFO the node is spun by the events executor."""
+    from ehm.realtime.profile import apply_from_environment
+
+    log = node.get_logger()
+    done = apply_from_environment(warn=log.warn, info=log.info)
+    if done is not None and done.fifo_priority and getattr(node, "executor_kind", "") == "single":
+        # measured (case 1, 2 cores): under SCHED_FIFO the SingleThreadedExecutor's wait kept the actuation
+        # and controller processes at 95 % of a CPU each (the kernel's real-time limit), starving the planner
+        # (3.5 % of the periods fresh); the EventsExecutor blocks: 98 % fresh, ~50 % of a CPU each
+        node.executor_kind = "events"
+        log.info("SCHED_FIFO: events executor (the single-threaded one spins under SCHED_FIFO)")
+
+
 def run_node(factory, argv: list[str] | None = None, executor: str = "single") -> int:
     """Create the node from ``factory()``, spin until shutdown/SIGINT/SIGTERM or ``node.done``, return
     the exit code (``node.exit_code`` if set; 2 for a configuration error)."""
@@ -111,15 +127,19 @@ def run_node(factory, argv: list[str] | None = None, executor: str = "single") -
         except (ConfigError, ValueError) as exc:
             print(f"[ehm] configuration error: {exc}", file=sys.stderr, flush=True)
             return 2
+        _apply_realtime_profile(node)
         poll_period = getattr(node, "poll_period", 0.0) if callable(getattr(node, "poll", None)) else 0.0
         ex = None
         if not poll_period:
             ex = make_executor(getattr(node, "executor_kind", executor))
             ex.add_node(node)
+        spin = getattr(node, "spin_once", None) if ex is not None else None
         last_check = last_ok = time.monotonic()
         monotonic = time.monotonic
         while not stop["flag"] and not getattr(node, "done", False):
-            if ex is not None:
+            if spin is not None:   # a node with its own spin loop (the real-time actuation node)
+                spin(ex)
+            elif ex is not None:
                 ex.spin_once(timeout_sec=0.05)
             else:  # a polling node (the recorder): batch takes, no executor, no wake-up per message
                 node.poll()

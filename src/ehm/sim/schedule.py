@@ -21,6 +21,8 @@ writes to the bag.
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
@@ -283,7 +285,9 @@ def layer_specs(scenario) -> Schedule:
     lockstep = scenario.mode == "sim"
     every_state = scenario.plant.kind == "arm"
     pressures = reads_pressures(scenario.controller.kind, scenario.controller.params())
-    command_inputs = [InputSpec("state", "planner_rate_states", C, realtime_port="cylinder_states",
+    # real time too, the command node and the planner read the planner-rate states (100 Hz), not the 1 kHz
+    # ones: measured on 2 cores, deserialising every state took each of them 45 % of a CPU
+    command_inputs = [InputSpec("state", "planner_rate_states", C,
                                 fallback="a state that is invalid skips the tick (no setpoint)")]
     listens = ["estop"]
     if every_state and lockstep:
@@ -299,7 +303,7 @@ def layer_specs(scenario) -> Schedule:
         fallback="no plan: the last one is propagated until it is older than node.input_timeout, then "
                  "valves neutral"))
     planner_inputs = [
-        InputSpec("state", "planner_rate_states", P, realtime_port="cylinder_states",
+        InputSpec("state", "planner_rate_states", P,
                   fallback="no valid state to start from: nothing published for the tick"),
         InputSpec("setpoint", "setpoints", C, may_die=True,
                   fallback="keep the last target (its extrapolation rests after one command period)")]
@@ -328,6 +332,17 @@ def layer_specs(scenario) -> Schedule:
     period_ns = period_ns_of(rates.control)
     n_ticks = int(math.floor(scenario.duration * rates.control + 1e-9))
     return Schedule(period_ns, n_ticks, P, C, lockstep, layers, pressures, every_state)
+
+
+def realtime_wait_for_conditions(record: bool, scenario, extra_readers: Iterable[str] = ()) -> list[str]:
+    """Subscriber counts ("topic:count") the real-time actuation node (or the CAN bridge node in its
+    place) waits for before the run starts: the real-time readers of the state, the hydraulics, the plan
+    and the setpoints (+1 each for the recorder, +1 for each entry of ``extra_readers``: a port read by a
+    node outside the schedule), so that no period runs before its planner and controller exist."""
+    sched = layer_specs(dataclasses.replace(scenario, mode="realtime"))
+    extra = list(extra_readers)
+    return [f"{PORTS[p].topic}:{len(sched.readers(p, lockstep=False)) + (1 if record and PORTS[p].recorded else 0) + extra.count(p)}"
+            for p in ("cylinder_states", "planner_rate_states", "hydraulics", "planned", "setpoints")]
 
 
 def wait_for_conditions(record: bool, scenario, extra_readers: Iterable[str] = ()) -> list[str]:

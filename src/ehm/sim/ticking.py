@@ -137,13 +137,3 @@ class LayerTicker:
             self.run(force=True)
         elif not self.inputs.missing(self.k, self.spec.needs(self.k)):
             self.run()
-
-
-def catch_up(elapsed: float, dt: float, k: int, max_steps: int) -> tuple[int, float]:
-    """Real time: (control periods to integrate now, time [s] to skip) for a plant at tick ``k`` when
-    ``elapsed`` [s] of wall time have passed since its start; more than ``max_steps`` behind, the rest is
-    skipped (holding one command over a long interval would be a loop delay that destabilises the arm)."""
-    steps = int(elapsed / dt) - k
-    if steps > max_steps:
-        return max_steps, (steps - max_steps) * dt
-    return max(steps, 0), 0.0
