@@ -198,15 +198,20 @@ def test_live_script_serves_a_realtime_graph_already_running(tmp_path):
                          stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
         log = tmp_path / "run" / "logs" / "actuation.log"
+        # The bridge forwards at most topic_rate (50 Hz) per topic; under the real-time profile it is a
+        # plain-priority process beside SCHED_FIFO chain processes, so on a loaded 2-core machine it may
+        # be served in bursts (a fresh-clone CI run saw 7 states over its first 2 s). The check is that
+        # the view follows the graph, not its update rate: it reads until it has MIN_STATES states.
+        MIN_STATES = 10
         deadline = time.monotonic() + 90
         while time.monotonic() < deadline and not (log.exists() and b"EHM_PROGRESS" in log.read_bytes()):
             time.sleep(0.1)
         assert log.exists() and b"EHM_PROGRESS" in log.read_bytes(), "the real-time graph did not start"
-        def enough():   # 2 s of graph time and a few messages of every channel
+        def enough():   # 2 s of graph time, MIN_STATES states and a few messages of every channel
             got = c_box[0].messages
             st = got.get("/ehm/cylinder_states", [])
-            return p.poll() is not None or (len(st) > 1 and st[-1][0] - st[0][0] >= 2_000_000_000 and
-                                            all(len(got.get(t, [])) >= 5 for t in SUBSCRIBED))
+            return p.poll() is not None or (len(st) >= MIN_STATES and st[-1][0] - st[0][0] >= 2_000_000_000
+                                            and all(len(got.get(t, [])) >= 5 for t in SUBSCRIBED))
 
         with LiveProcess(0, scenario=str(scen), echo=None) as live:
             c_box = [None]
@@ -216,7 +221,7 @@ def test_live_script_serves_a_realtime_graph_already_running(tmp_path):
         assert p.poll() is None, "the graph ended before the client had its messages"
         _check_messages(c)
         msgs = c.messages["/ehm/cylinder_states"]
-        assert len(msgs) >= 10
+        assert len(msgs) >= MIN_STATES
         t_graph = (msgs[-1][0] - msgs[0][0]) * 1e-9
         assert t_graph >= 2.0
         assert 0.5 <= t_graph / c.wall_span("/ehm/cylinder_states") <= 1.5
