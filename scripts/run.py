@@ -99,6 +99,7 @@ def _run(a) -> int:
                                     single_process=a.single_process, pin=not a.no_pin,
                                     description=not a.no_description, hosts=a.hosts, namespace=a.namespace,
                                     rt_profile=not a.no_rt_profile,
+                                    observers=("live_bridge",) if a.live is not None else (),
                                     node_options={"all": {"best_effort": a.best_effort, "drop_fraction": a.drop,
                                                           "drop_seed": a.drop_seed}})
     except (ConfigError, ValueError, FileNotFoundError) as exc:

@@ -146,8 +146,14 @@ class GraphRun:
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
                  domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True,
                  description: bool = True, hosts: dict[str, str] | None = None, namespace: str | None = None,
-                 rt_profile: bool | str = True):
+                 rt_profile: bool | str = True, observers: tuple[str, ...] = ()):
         self.name = name
+        #: tool processes started beside the graph that read its topics (keys of TOOL_READS, e.g. the live
+        #: view's "live_bridge"): their reads are counted in the start conditions like the description node's
+        unknown = sorted(set(observers) - set(TOOL_READS))
+        if unknown:
+            raise ValueError(f"observers: unknown tool(s) {unknown}; known: {sorted(TOOL_READS)}")
+        self.observers = tuple(observers)
         from ehm.sim.schedule import DEFAULT_NAMESPACE, check_namespace
 
         #: the ROS namespace of the whole graph (topics /<namespace>/cylinder_states, ..., nodes /<namespace>/controller)
@@ -186,6 +192,11 @@ class GraphRun:
         #: nodes that did not exit within the grace period after the final SIGINT (killed)
         self.hung_at_stop: list[str] = []
 
+    def _tool_reads(self) -> list[str]:
+        """Ports read outside the schedule: by the description node (if started) and the observers."""
+        tools = (TOOL_NODES if self.description else ()) + self.observers
+        return [p for t in tools for p in TOOL_READS[t]]
+
     def _write_params(self) -> dict[str, Path]:
         pdir = self.out / "params"
         pdir.mkdir(parents=True, exist_ok=True)
@@ -199,7 +210,7 @@ class GraphRun:
                        "run": {"name": self.name, "scenario": self.resolved}}   # the bag's run record
             else:
                 opts = {"executor": self.executor, **self.extra.get("all", {}), **self.extra.get(node, {})}
-                tools = [p for t in (TOOL_NODES if self.description else ()) for p in TOOL_READS[t]]
+                tools = self._tool_reads()
                 if node in NODES and self.scenario.mode == "sim":
                     # the actuation node starts the lockstep on these; every layer node also waits for its
                     # own publishers to have matched them before its first output (LayerNode._first_act)
@@ -416,7 +427,7 @@ class GraphRun:
             os.environ["ROS_DOMAIN_ID"] = str(self.domain_id)
         ok = run_inprocess(self.mapping, res.bag if self.record else None, self.executor,
                            timeout=timeout or 3600.0, node_options=self.extra, run_name=self.name,
-                           description=self.description, namespace=self.namespace)
+                           description=self.description, namespace=self.namespace, observers=self.observers)
         res.wall_time = time.monotonic() - t0
         res.sim_time = self.scenario.duration if ok else 0.0
         res.exit_codes = {"graph": 0 if ok else 1, "actuation": 0 if ok else 1}
@@ -431,9 +442,11 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
                       domain_id: int | None = None, single_process: bool = False,
                       node_options: dict | None = None, pin: bool = True,
                       description: bool = True, hosts: dict[str, str] | None = None,
-                      namespace: str | None = None, rt_profile: bool = True) -> list[RunResult]:
+                      namespace: str | None = None, rt_profile: bool = True,
+                      observers: tuple[str, ...] = ()) -> list[RunResult]:
     """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>); the graph
-    under ROS namespace ``namespace`` (default /ehm)."""
+    under ROS namespace ``namespace`` (default /ehm); ``observers``: tool processes already reading the
+    graph's topics (keys of TOOL_READS, e.g. "live_bridge"), counted in the start conditions."""
     from ehm.sim.scenario import deep_merge
 
     data = load_scenario_mapping(path)
@@ -453,7 +466,7 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
     for v in selected:
         g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
                      domain_id=domain_id, extra_node_options=node_options, pin=pin, description=description,
-                     hosts=hosts, namespace=namespace, rt_profile=rt_profile)
+                     hosts=hosts, namespace=namespace, rt_profile=rt_profile, observers=observers)
         if single_process:
             results.append(g.run_single_process(timeout=timeout))
         else:

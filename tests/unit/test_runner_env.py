@@ -4,6 +4,10 @@ names one, the supervisor pid, the domain id."""
 import os
 import xml.etree.ElementTree as ET
 
+import pytest
+
+from ehm.config import REPO_ROOT
+
 from ehm.runner import FASTDDS_PROFILES, node_env
 
 NS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
@@ -32,3 +36,34 @@ def test_a_users_own_profile_is_kept(monkeypatch, tmp_path):
         env = node_env()
         assert env[var] == str(own)
         assert env.get("FASTRTPS_DEFAULT_PROFILES_FILE", str(own)) == str(own)
+
+
+def _wait_for_of(tmp_path, observers):
+    import yaml
+
+    from ehm.runner import GraphRun
+    from ehm.sim.scenario import deep_merge, expand_variants, load_scenario_mapping
+
+    arm = next(iter(expand_variants(load_scenario_mapping(REPO_ROOT / "config/scenarios/arm_square.yaml")).values()))
+    g = GraphRun("arm", deep_merge(arm, {"mode": "sim"}), tmp_path / str(len(observers)), record=False,
+                 observers=observers)
+    files = g._write_params()
+    node = yaml.safe_load(files["actuation"].read_text())["/**"]["ros__parameters"]
+    return dict(c.rsplit(":", 1) for c in node["node.wait_for"])
+
+
+def test_the_live_bridge_beside_a_graph_is_counted_in_its_start_conditions(tmp_path):
+    """scripts/run.py --live: the bridge subscribes before the graph starts, so its reads must be counted
+    (an uncounted reader fills a count of a layer not yet matched; a fresh-clone run of the lockstep live test
+    got no /ehm/controller_state at all): +1 on every layer output it reads, nothing else changes."""
+    from ehm.nodes.topics import TOOL_READS, TOPICS
+
+    base, live = _wait_for_of(tmp_path, ()), _wait_for_of(tmp_path, ("live_bridge",))
+    read = {TOPICS[k] for k in TOOL_READS["live_bridge"]}
+    assert set(base) <= set(live) and "/ehm/controller_state" in set(live) - set(base)   # no reader but it
+    for topic in live:
+        assert int(live[topic]) == int(base.get(topic, 0)) + (topic in read), topic
+    from ehm.runner import GraphRun
+
+    with pytest.raises(ValueError, match="unknown tool"):
+        GraphRun("x", {}, tmp_path / "x", observers=("foxglove",))

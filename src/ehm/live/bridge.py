@@ -32,12 +32,11 @@ from rclpy.serialization import deserialize_message
 from ehm.live.model import SCENE_TOPIC, TF_TOPIC, TRACKING_SCHEMA, TRACKING_TOPIC, LiveModel
 from ehm.live.scene import DEFAULT_ARM, default_scene, scene_from_scenario  # noqa: F401 (re-exported)
 from ehm.nodes.cdr import stamp_ns
-from ehm.nodes.topics import TOPIC_TYPES, TOPICS, message_class
+from ehm.nodes.topics import EXTENSION_TYPES, TOOL_READS, TOPIC_TYPES, TOPICS, message_class
 
-#: Every ehm topic the bridge forwards: the recorded ones and the state extensions.
-LIVE_TOPIC_TYPES = {**{t: ty for t, ty in TOPIC_TYPES.items() if t != TOPICS["clock"]},
-                    TOPICS["planner_rate_states"]: "sensor_msgs/msg/JointState",
-                    TOPICS["state_batches"]: "ehm_msgs/msg/CylinderStateBatch"}
+#: Every ehm topic the bridge forwards (TOOL_READS["live_bridge"]: the recorded ones but /clock, and the
+#: state extensions; the runner counts these reads in a lockstep graph's start conditions).
+LIVE_TOPIC_TYPES = {TOPICS[k]: {**TOPIC_TYPES, **EXTENSION_TYPES}[TOPICS[k]] for k in TOOL_READS["live_bridge"]}
 _UNSTAMPED = {"std_msgs/msg/Bool"}
 
 

@@ -18,11 +18,12 @@ from ehm.sim.scenario import resolve_scenario, scenario_from_mapping
 
 def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, context=None,
                 node_options: Optional[Mapping[str, Mapping[str, Any]]] = None, run_name: str = "",
-                description: bool = False, namespace: Optional[str] = None) -> dict:
+                description: bool = False, namespace: Optional[str] = None, observers=()) -> dict:
     """Create command, planner, controller, actuation (and a recorder if ``record``) nodes in-process.
     ``node_options``: {node name or "all": {option: value}} for the ``node:`` section (see NodeOptions).
     ``run_name`` names the run in the bag's run record (default: the scenario's name); ``description``
-    adds the description node (ehm.nodes.description); ``namespace``: the graph's ROS namespace (default /ehm)."""
+    adds the description node (ehm.nodes.description); ``namespace``: the graph's ROS namespace (default /ehm);
+    ``observers``: tool processes beside the graph whose reads (TOOL_READS) count in the start conditions."""
     from ehm.nodes.actuation import ActuationNode
     from ehm.nodes.command import CommandNode
     from ehm.nodes.controller import ControllerNode
@@ -52,7 +53,7 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     sc = scenario_from_mapping(mapping)
     for name, cls in classes.items():
         opts = {**common, **extra.get(name, {})}
-        tools = [p for t in classes if t in TOOL_READS for p in TOOL_READS[t]]
+        tools = [p for t in (*classes, *observers) if t in TOOL_READS for p in TOOL_READS[t]]
         if sc.mode == "sim":   # the actuation node starts on them; the others match them first
             opts.setdefault("wait_for", wait_for_conditions(record is not None, sc, tools))
         elif name == "actuation":
@@ -101,7 +102,8 @@ def spin_graph(nodes: dict, executor: str | None = None, context=None, timeout: 
 
 def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, executor: str | None = None,
                   timeout: float = 600.0, node_options: Optional[Mapping[str, Mapping[str, Any]]] = None,
-                  run_name: str = "", description: bool = False, namespace: Optional[str] = None) -> bool:
+                  run_name: str = "", description: bool = False, namespace: Optional[str] = None,
+                  observers=()) -> bool:
     """Init rclpy, run the graph of one scenario run in this process, shut down. True if it completed."""
     import rclpy
 
@@ -109,7 +111,7 @@ def run_inprocess(mapping: Mapping[str, Any], record: Optional[Path] = None, exe
     rclpy.init(context=ctx)
     try:
         nodes = build_graph(mapping, record, context=ctx, node_options=node_options, run_name=run_name,
-                            description=description, namespace=namespace)
+                            description=description, namespace=namespace, observers=observers)
         return spin_graph(nodes, executor, context=ctx, timeout=timeout)
     finally:
         rclpy.shutdown(context=ctx)

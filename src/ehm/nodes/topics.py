@@ -32,7 +32,16 @@ TOPIC_TYPES = {
 
 #: Ports of the schedule read by the tool nodes outside it (the runner counts them in the lockstep's
 #: start conditions, :meth:`ehm.sim.schedule.Schedule.wait_for`; each node subscribes by these keys).
-TOOL_READS = {"description": ("planner_rate_states", "ee_desired")}
+TOOL_READS = {
+    "description": ("planner_rate_states", "ee_desired"),
+    # the live view's bridge (ehm.live.bridge, scripts/run.py --live): every topic of TOPIC_TYPES but /clock,
+    # and the state extensions
+    "live_bridge": tuple(k for k, t in TOPICS.items() if t in TOPIC_TYPES and k != "clock")
+    + ("planner_rate_states", "state_batches"),
+}
+#: ROS type of the state extensions (not recorded; read by tool nodes)
+EXTENSION_TYPES = {TOPICS["planner_rate_states"]: "sensor_msgs/msg/JointState",
+                   TOPICS["state_batches"]: "ehm_msgs/msg/CylinderStateBatch"}
 
 #: The control topics of the lockstep chain: the graph's QoS choice (best effort or reliable) and the
 #: message-loss injection apply to them.
