@@ -27,10 +27,15 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-# Hypothesis: random exploration on developer machines; a fixed example sequence on CI (CI=true), so a
-# CI run is reproducible. Either way every property test keeps its own example budget.
+# Hypothesis: a fixed example sequence by default (the README's test command and CI give the same verdict
+# on every run: a random draw that lands in a known, xfail-documented defect region must not fail one run in
+# ten); EHM_HYPOTHESIS=explore draws new examples (what finds such regions; a failure prints its blob).
+# Either way every property test keeps its own example budget.
 from hypothesis import settings as _hyp_settings  # noqa: E402
 
-_hyp_settings.register_profile("ci", derandomize=True, print_blob=True)
-_hyp_settings.register_profile("dev", print_blob=True)
-_hyp_settings.load_profile("ci" if os.environ.get("CI", "").lower() in ("1", "true", "yes") else "dev")
+_hyp_settings.register_profile("fixed", derandomize=True, print_blob=True)
+_hyp_settings.register_profile("explore", print_blob=True)
+_HYP = os.environ.get("EHM_HYPOTHESIS", "fixed")
+if _HYP not in ("fixed", "explore"):
+    raise RuntimeError(f"EHM_HYPOTHESIS must be 'fixed' or 'explore', got {_HYP!r}")
+_hyp_settings.load_profile(_HYP)

@@ -118,7 +118,9 @@ def test_rest_to_rest_arrival_against_ruckig(b, dist, sign):
 # creeps the rest at ≈ 2 mm/s: it arrives 31-39 steps after Ruckig's optimum instead of ≤ 30. In a scan
 # of 800 random cases (j_max 0.5-50 m/s³) these were the only ones. Strict: it fails once fixed.
 @pytest.mark.xfail(strict=True, reason="known: low-jerk pure-jerk profiles land 31-39 steps after Ruckig")
-@pytest.mark.parametrize("b, dist, sign", [((0.25, 0.25, 1.0, 1.0, 0.5), 0.15773634812577556, -1.0)])
+@pytest.mark.parametrize("b, dist, sign", [((0.25, 0.25, 1.0, 1.0, 0.5), 0.15773634812577556, -1.0),
+                                           # explore profile, 2026-12-20: 181 steps against Ruckig's 148.3
+                                           ((0.25, 0.25, 1.0, 1.0, 0.5), 0.050986371370516946, -1.0)])
 def test_low_jerk_arrival_is_late_known_defect(b, dist, sign):
     test_rest_to_rest_arrival_against_ruckig.hypothesis.inner_test(b, dist, sign)
 
