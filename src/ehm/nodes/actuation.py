@@ -6,6 +6,8 @@ the command stamped t_k has arrived; a command missing for ``node.lockstep_timeo
 controller) → neutral valves, the run goes on. Realtime: a wall-clock timer steps the plant with the latest
 valid command; one older than ``node.input_timeout`` [s] → neutral. Bad commands (names, length, NaN/inf,
 mode) are rejected with a logged error and count as none. /ehm/estop → neutral from the next period on.
+A managed node (:mod:`ehm.nodes.managed`): not active → neutral whatever arrives; in lockstep the run does
+not start before it is active.
 """
 
 from __future__ import annotations
@@ -16,7 +18,8 @@ import time
 import numpy as np
 
 from ehm.nodes import PROGRESS_PREFIX
-from ehm.nodes.adapter import LayerNode, MeasurementPublisher, StartGate
+from ehm.nodes.adapter import MeasurementPublisher, StartGate
+from ehm.nodes.managed import ManagedLayerNode
 from ehm.nodes.process import run_node
 from ehm.nodes.wiring import valve_from_msg
 from ehm.sim import build
@@ -30,7 +33,7 @@ DEAD_BATCH = 10
 MAX_CATCH_UP = 5
 
 
-class ActuationNode(LayerNode):
+class ActuationNode(ManagedLayerNode):
     layer_name = "actuation"
 
     def __init__(self, **kwargs):

@@ -289,8 +289,8 @@ class MeasurementPublisher:
 
 
 class StartGate:
-    """Lockstep start-up and end of the node that owns time (actuation): ``start()`` is called once every
-    ``node.wait_for`` condition ("topic:count" subscribers, derived from the schedule) has held for
+    """Lockstep start-up and end of the node that owns time (actuation): ``start()`` is called once the
+    node is active (a managed node, :mod:`ehm.nodes.managed`) and every ``node.wait_for`` condition ("topic:count" subscribers, derived from the schedule) has held for
     ``node.settle_time``; after ``node.startup_timeout`` without that the node fails (exit code 3)."""
 
     #: Longest wait [s] at the end of a run for the subscribers to acknowledge the last messages.
@@ -302,6 +302,8 @@ class StartGate:
         self._t0, self._t_ready = time.monotonic(), None
 
     def _ready(self) -> bool:
+        if not getattr(self.node, "active", True):   # a managed node starts the lockstep once activated
+            return False
         ns = self.node.get_namespace()
         for w in self.node.options.wait_for:   # names as in the default namespace: counted in the node's own
             topic, _, count = w.rpartition(":")
@@ -323,8 +325,10 @@ class StartGate:
                 self.start()
                 node.ticker.inputs.start_wait()   # a controller silent from the start is overdue too
         elif now - self._t0 > node.options.startup_timeout:
+            inactive = "" if getattr(node, "active", True) else \
+                f"; the node is not active (lifecycle state '{node.lifecycle_state}')"
             node.get_logger().fatal(f"graph not ready after {node.options.startup_timeout} s "
-                                    f"(wait_for {list(node.options.wait_for)})")
+                                    f"(wait_for {list(node.options.wait_for)}{inactive})")
             node.exit_code = 3
             node.done = True
         return False

@@ -10,22 +10,24 @@ stamped t_k have arrived (the schedule's controller layer); a plan that does not
 ``node.lockstep_timeout`` (wall) is skipped. The safety behaviour is :meth:`ehm.sim.layers.ControlLayer.step`:
 a plan older than ``node.input_timeout`` [s] or invalid feedback → valves neutral and an error log;
 /ehm/estop true → valves neutral every tick, the controller's state frozen. The tank pressure comes with
-/ehm/hydraulics (no machine file is read here).
+/ehm/hydraulics (no machine file is read here). A managed node (:mod:`ehm.nodes.managed`): not active →
+valves neutral as on an e-stop.
 """
 
 from __future__ import annotations
 
 import sys
 
-from ehm.nodes.adapter import LayerNode, stamp_ns_of
+from ehm.nodes.adapter import stamp_ns_of
 from ehm.nodes.convert import controller_state_msg, measurement_from_msgs, planned_from_msg, valve_msg
+from ehm.nodes.managed import ManagedLayerNode
 from ehm.nodes.process import run_node
 from ehm.signals import Reference
 from ehm.sim import build
 from ehm.sim.layers import ControlLayer
 
 
-class ControllerNode(LayerNode):
+class ControllerNode(ManagedLayerNode):
     layer_name = "controller"
 
     def __init__(self, **kwargs):

@@ -15,6 +15,10 @@ from ehm.sim.schedule import Schedule, layer_specs
 from ehm.sim.scenario import Scenario, scenario_from_mapping
 
 
+#: Lifecycle transitions whose callback the fault injection of NodeOptions can make hang or fail.
+FAULT_TRANSITIONS = ("configure", "activate", "deactivate", "cleanup")
+
+
 @dataclass(frozen=True)
 class NodeOptions:
     """Options shared by the ehm nodes (``node:`` section of their parameters).
@@ -31,6 +35,12 @@ class NodeOptions:
     authorised_publishers: node names (or /ns/name) that may publish on the controller's and the actuation
     node's inputs besides the node wired to (a test driver or a hardware-in-the-loop tool;
     :mod:`ehm.nodes.safety`).
+    managed: (controller, actuation) True: the node starts unconfigured and stopped (valves neutral) and waits
+    for configure → activate through its lifecycle services (``<node>/change_state``; the runner's
+    lifecycle manager :mod:`ehm.nodes.lifecycle_manager` drives them); False: it configures and activates
+    itself at start (a node started by hand, a test). fault_transition / fault_kind: fault injection — the
+    callback of this lifecycle transition (configure | activate | deactivate | cleanup) hangs until the
+    process is asked to stop ("hang") or fails ("fail").
     """
 
     executor: str = "single"
@@ -43,6 +53,9 @@ class NodeOptions:
     drop_fraction: float = 0.0
     drop_seed: int = 0
     authorised_publishers: tuple[str, ...] = ()
+    managed: bool = False
+    fault_transition: str = ""
+    fault_kind: str = "hang"
 
     def validate(self):
         if not 0.0 <= self.drop_fraction < 1.0:
@@ -52,6 +65,11 @@ class NodeOptions:
         for name in ("input_timeout", "startup_timeout", "lockstep_timeout"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0 s, got {getattr(self, name)}")
+        if self.fault_transition not in ("", *FAULT_TRANSITIONS):
+            raise ValueError(f"fault_transition must be one of {FAULT_TRANSITIONS} (or empty), "
+                             f"got {self.fault_transition!r}")
+        if self.fault_kind not in ("hang", "fail"):
+            raise ValueError(f"fault_kind must be 'hang' or 'fail', got {self.fault_kind!r}")
         for w in self.wait_for:
             topic, _, count = w.rpartition(":")
             if not topic or not count.isdigit():

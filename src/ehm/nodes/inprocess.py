@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
-from typing import Any, Mapping, Optional
+from typing import Any, Iterable, Mapping, Optional
 
 from ehm.nodes.common import make_executor, parameter_overrides
 from ehm.nodes.topics import TOOL_READS
@@ -18,8 +18,12 @@ from ehm.sim.scenario import resolve_scenario, scenario_from_mapping
 
 def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, context=None,
                 node_options: Optional[Mapping[str, Mapping[str, Any]]] = None, run_name: str = "",
-                description: bool = False, namespace: Optional[str] = None) -> dict:
+                description: bool = False, namespace: Optional[str] = None, inactive: Iterable[str] = ()) -> dict:
     """Create command, planner, controller, actuation (and a recorder if ``record``) nodes in-process.
+    The managed nodes (controller, actuation: :mod:`ehm.nodes.managed`) are created unconfigured and then
+    configured and activated, the controller first, as the runner's lifecycle manager does; those named in
+    ``inactive`` are left unconfigured (stopped: valves neutral; an inactive actuation node never starts the
+    lockstep).
     ``node_options``: {node name or "all": {option: value}} for the ``node:`` section (see NodeOptions).
     ``run_name`` names the run in the bag's run record (default: the scenario's name); ``description``
     adds the description node (ehm.nodes.description); ``namespace``: the graph's ROS namespace (default /ehm)."""
@@ -27,7 +31,9 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     from ehm.nodes.command import CommandNode
     from ehm.nodes.controller import ControllerNode
     from ehm.nodes.planner import PlannerNode
+    from ehm.nodes.managed import MANAGED_LAYERS
     from ehm.nodes.recorder import RecorderNode
+    from rclpy.lifecycle import TransitionCallbackReturn
 
     if scenario_from_mapping(mapping).actuation.kind == "can":
         raise ValueError("a scenario over CAN (actuation.kind: can) runs its bridge node and simulated ECU as "
@@ -56,8 +62,22 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
             opts.setdefault("wait_for", wait_for_conditions(record is not None, scenario_from_mapping(mapping), tools))
         if name == "actuation":
             opts.setdefault("settle_time", 0.2)
+        if name in MANAGED_LAYERS:
+            opts.setdefault("managed", True)
         cfg = {"scenario": dict(mapping), "node": opts}
         nodes[name] = cls(context=context, parameter_overrides=parameter_overrides(cfg), namespace=ns)
+    unknown = sorted(set(inactive) - set(MANAGED_LAYERS))
+    if unknown:
+        raise ValueError(f"inactive: {unknown} are not managed nodes (those are {list(MANAGED_LAYERS)})")
+    for name in MANAGED_LAYERS:
+        node = nodes[name]
+        if name in inactive or node.active:
+            continue
+        for transition in ("configure", "activate"):
+            ret = getattr(node, f"trigger_{transition}")()
+            if ret != TransitionCallbackReturn.SUCCESS:
+                raise RuntimeError(f"{node.get_fully_qualified_name()}: transition '{transition}' failed "
+                                   f"({ret.to_label()}; state now '{node.lifecycle_state}')")
     return nodes
 
 

@@ -13,7 +13,7 @@ command authority on its inputs, and its status on /diagnostics (the reasons: :m
   ``node.authorised_publishers``). Another publisher →
   the ``authority`` reason, an error log naming it and an ERROR on /diagnostics, until it is gone.
 - **Diagnostics**: one ``DiagnosticStatus`` per node on /diagnostics at 1 Hz and on every change of the
-  stop reasons: level OK (running), WARN (operator e-stop), ERROR (heartbeat lost, a publisher without
+  stop reasons: level OK (running), WARN (operator e-stop, a managed node not active), ERROR (heartbeat lost, a publisher without
   authority); key/values: the reasons, rejected inputs, and what the node adds (``diagnostic_values()``).
 """
 
@@ -168,7 +168,7 @@ class NodeSafety:
         log = self.node.get_logger()
         if engaged:
             text = f"stopped ({reason}: {detail}): {self.node.spec.estop}"
-            (log.warn if reason == "estop" else log.error)(text)
+            (log.warn if reason in ("estop", "inactive") else log.error)(text)
         else:
             log.warn(f"{reason} cleared" + ("" if self.stops.stopped else ": running again")
                      + ("" if not self.stops.stopped else f" (still stopped: {self.stops.describe()})"))
@@ -221,6 +221,7 @@ class NodeSafety:
             level, message = DiagnosticStatus.OK, "running"
         values = {"stopped": str(self.stops.stopped).lower(), "stop_reasons": ",".join(held) or "none",
                   "rejected_inputs": str(node.errors), "mode": "lockstep" if node.lockstep else "realtime",
+                  **({"lifecycle_state": node.lifecycle_state} if hasattr(node, "lifecycle_state") else {}),
                   **{k: str(v) for k, v in node.diagnostic_values().items()}}
         status = DiagnosticStatus(level=level, name=f"ehm/{node.layer_name}: {node.get_fully_qualified_name()}",
                                   message=message, hardware_id=node.scenario.name,

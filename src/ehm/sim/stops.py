@@ -1,5 +1,5 @@
-"""Why a layer is stopped: the latched e-stop, a missing operator heartbeat, a publisher without authority
-(no ROS import; the node glue is :mod:`ehm.nodes.safety`).
+"""Why a layer is stopped: the latched e-stop, a missing operator heartbeat, a publisher without authority,
+a managed node that is not active (no ROS import; the node glue is :mod:`ehm.nodes.safety`).
 
 A layer node is *stopped* while any reason holds; stopped, it does what its schedule declares for an
 e-stop (:attr:`ehm.sim.schedule.LayerSpec.estop`: valves neutral in the controller and actuation layers,
@@ -13,6 +13,9 @@ released on its own, so a released e-stop does not hide a missing heartbeat and 
 - ``authority``: a publisher other than the node wired to produce one of the layer's inputs is on its
   topic (:func:`rogue_publishers`); its messages cannot be told apart from the wired node's, so none are
   trusted while it persists.
+- ``inactive``: a managed node (controller, actuation: :mod:`ehm.nodes.managed`) that is not in the lifecycle
+  state *active* — unconfigured, configured but not activated, deactivated, or in error. configure →
+  activate releases it (the valves are enabled); deactivate engages it (valves neutral).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from dataclasses import dataclass
 from typing import Iterable, Mapping
 
 #: Reasons a layer can be stopped, in the order they are reported.
-REASONS = ("estop", "heartbeat", "authority")
+REASONS = ("estop", "heartbeat", "authority", "inactive")
 
 
 class StopReasons:
