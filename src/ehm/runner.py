@@ -14,6 +14,13 @@ For each run of a scenario (its variants, or the scenario itself) the runner
    same way;
 5. reports any node that died, and returns non-zero if one did.
 
+The managed nodes (controller and actuation: ROS 2 lifecycle, :mod:`ehm.nodes.managed`; over CAN the
+controller only) start unconfigured with valves neutral; a lifecycle manager process
+(:mod:`ehm.nodes.lifecycle_manager`, log ``<out>/logs/lifecycle.log``) configures and activates them, the
+controller first, before the lockstep can start, and deactivates them when the run is stopped (it is
+stopped first). A node stuck in a transition (no answer within ``LIFECYCLE_TRANSITION_TIMEOUT``) or failing
+one is reported by name and transition and ends the run (non-zero).
+
 No ROS import here (the nodes are child processes).
 """
 
@@ -70,6 +77,18 @@ def realtime_wait_for(record: bool, scenario) -> list[str]:
     h += 1 if scenario.planner.bounds == "machine" else 0     # the planner's machine-derived bounds
     return [f"/ehm/cylinder_states:{3 + r}", f"/ehm/hydraulics:{h + r}", f"/ehm/planned:{1 + r}",
             f"/ehm/setpoints:{1 + r}"]
+
+
+#: Wall time [s] a managed node has to answer one lifecycle transition before it is reported stuck in it.
+LIFECYCLE_TRANSITION_TIMEOUT = 10.0
+
+
+def managed_nodes(scenario) -> tuple[str, ...]:
+    """The graph's managed (lifecycle) nodes in activation order: the controller, then the actuation node
+    (not over CAN: the bridge node in its place is not managed)."""
+    from ehm.sim.stops import MANAGED_LAYERS
+
+    return tuple(n for n in MANAGED_LAYERS if not (n == "actuation" and scenario.actuation.kind == "can"))
 
 
 #: Scheduling niceness per node process. The recorder is outside the lockstep chain: on a busy machine it
@@ -204,6 +223,8 @@ class GraphRun:
                         self.record, self.scenario, [p for t in tools for p in TOOL_READS[t]]))
                 elif node == "actuation" and self.scenario.actuation.kind == "can":
                     opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario))
+                if node in managed_nodes(self.scenario):
+                    opts.setdefault("managed", True)   # activated by the lifecycle manager (start())
                 cfg = {"scenario": self.resolved, "node": opts}
             f = pdir / f"{node}.yaml"
             # keyed /** (any node name, any namespace): the file is passed to this node's process only, so a
@@ -242,6 +263,36 @@ class GraphRun:
                 stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True,
                 preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
             fh.close()
+        self._start_lifecycle_manager(py, env)
+
+    def _start_lifecycle_manager(self, py: str, env: dict) -> None:
+        """The process that configures and activates the managed nodes (on the controller's host)."""
+        from ehm.nodes.graph import NodeOptions
+
+        managed = [n for n in managed_nodes(self.scenario) if n in self.procs]
+        if not managed:
+            return
+        start_timeout = max(float({**self.extra.get("all", {}), **self.extra.get(n, {})}.get(
+            "startup_timeout", NodeOptions.startup_timeout)) for n in managed)
+        log = self.out / "logs" / "lifecycle.log"
+        self.logs["lifecycle"] = log
+        with open(log, "wb") as fh:
+            self.procs["lifecycle"] = subprocess.Popen(
+                host_command(self.hosts.get("controller"),
+                             [py, "-m", "ehm.nodes.lifecycle_manager", "--nodes", *managed,
+                              "--start-timeout", str(start_timeout),
+                              "--transition-timeout", str(LIFECYCLE_TRANSITION_TIMEOUT),
+                              "--ros-args", "-r", f"__ns:={self.namespace}"]),
+                stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True)
+
+    def lifecycle_errors(self) -> list[str]:
+        """The error lines of the lifecycle manager (a node stuck in or failing a transition)."""
+        log = self.logs.get("lifecycle")
+        try:
+            text = log.read_text(errors="replace") if log is not None else ""
+        except OSError:
+            return []
+        return [ln.strip() for ln in text.splitlines() if "[lifecycle] error:" in ln]
 
     def started(self) -> bool:
         """True once the actuation node has started the run (lockstep: the graph was complete)."""
@@ -276,7 +327,9 @@ class GraphRun:
         subscribers acknowledged what it published (``process.SHUTDOWN_ACK_TIMEOUT``), so the recorder,
         stopped only once they are gone, takes every message of the run in its final poll. A node still
         running ``grace`` [s] after its SIGINT is killed (SIGKILL) and listed in ``hung_at_stop``."""
-        first = [n for n in self.procs if n != "recorder"]
+        if "lifecycle" in self.procs:   # first: it deactivates the managed nodes (valves neutral)
+            self._stop_group(["lifecycle"], grace)
+        first = [n for n in self.procs if n not in ("recorder", "lifecycle")]
         self._stop_group(first, grace)
         self._stop_group([n for n in self.procs if n not in first], grace)
 
@@ -326,7 +379,12 @@ class GraphRun:
                             res.died.append(node)
                             print(f"\n[run] node '{node}' died (exit code {code}); see {self.logs[node]}",
                                   file=sys.stderr, flush=True)
+                            for line in self.lifecycle_errors() if node == "lifecycle" else ():
+                                print(f"[run] {line}", file=sys.stderr, flush=True)
                 if "actuation" in finished_codes:
+                    break
+                if "lifecycle" in res.died:
+                    print("[run] the managed nodes are not active: stopping the run", file=sys.stderr)
                     break
                 if res.died and not self.started():
                     print("[run] a node died before the lockstep started: stopping the run", file=sys.stderr)

@@ -28,9 +28,8 @@ from rclpy.lifecycle import LifecycleNodeMixin, LifecycleState, TransitionCallba
 
 from ehm.nodes.adapter import LayerNode
 from ehm.nodes.process import stop_requested
+from ehm.sim.stops import MANAGED_LAYERS  # noqa: F401 (public here too)
 
-#: Layers whose nodes are managed (lifecycle) nodes.
-MANAGED_LAYERS = ("controller", "actuation")
 #: Poll period [s] of a transition made to hang by the fault injection (it ends when the process is stopped).
 HANG_POLL = 0.05
 

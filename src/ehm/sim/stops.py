@@ -24,6 +24,8 @@ import math
 from dataclasses import dataclass
 from typing import Iterable, Mapping
 
+#: Layers whose nodes are managed (ROS 2 lifecycle) nodes: not active ⇒ the ``inactive`` reason.
+MANAGED_LAYERS = ("controller", "actuation")
 #: Reasons a layer can be stopped, in the order they are reported.
 REASONS = ("estop", "heartbeat", "authority", "inactive")
 
