@@ -163,6 +163,9 @@ def python_executable() -> str:
 class GraphRun:
     """One run of the graph (one variant)."""
 
+    #: [s wall] a managed node has to answer one lifecycle transition (see LIFECYCLE_TRANSITION_TIMEOUT)
+    lifecycle_transition_timeout = LIFECYCLE_TRANSITION_TIMEOUT
+
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
                  domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True,
                  description: bool = True, hosts: dict[str, str] | None = None, namespace: str | None = None):
@@ -281,7 +284,7 @@ class GraphRun:
                 host_command(self.hosts.get("controller"),
                              [py, "-m", "ehm.nodes.lifecycle_manager", "--nodes", *managed,
                               "--start-timeout", str(start_timeout),
-                              "--transition-timeout", str(LIFECYCLE_TRANSITION_TIMEOUT),
+                              "--transition-timeout", str(self.lifecycle_transition_timeout),
                               "--ros-args", "-r", f"__ns:={self.namespace}"]),
                 stdout=fh, stderr=subprocess.STDOUT, env=env, cwd=str(REPO_ROOT), start_new_session=True)
 
