@@ -101,3 +101,41 @@ def test_authority_watch_waits_for_unknown_node_names(monkeypatch):
     assert w.check() and w.rogues == {}, "the rogue left; the unknown one is pending"
     clock[0] += safety.UNKNOWN_NAME_GRACE + 0.1
     assert w.check() and w.rogues == {"/t": ["_NODE_NAMESPACE_UNKNOWN_/_NODE_NAME_UNKNOWN_"]}
+
+
+def test_inactive_is_a_reason_of_its_own():
+    """A managed node not active (ehm.nodes.managed) is stopped; releasing the e-stop does not activate it,
+    activating it does not release an engaged e-stop."""
+    s = StopReasons()
+    assert s.set("inactive", True, "unconfigured") and s.set("estop", True)
+    assert s.set("estop", False) and s.stopped and list(s.held()) == ["inactive"]
+    assert s.set("estop", True) and s.set("inactive", False) and list(s.held()) == ["estop"]
+
+
+def test_lifecycle_fault_options_are_validated():
+    from ehm.config import from_mapping
+    from ehm.nodes.graph import NodeOptions
+
+    assert from_mapping(NodeOptions, {"fault_transition": "configure", "fault_kind": "fail"}).managed is False
+    with pytest.raises(ConfigError, match="fault_transition"):
+        from_mapping(NodeOptions, {"fault_transition": "explode"}, "node")
+    with pytest.raises(ConfigError, match="fault_kind"):
+        from_mapping(NodeOptions, {"fault_transition": "activate", "fault_kind": "slow"}, "node")
+
+
+def test_the_managed_nodes_of_a_graph():
+    """The controller is activated before the actuation node; over CAN the bridge in the actuation node's
+    place is not managed."""
+    from pathlib import Path
+
+    from ehm.runner import managed_nodes
+    from ehm.sim.scenario import load_scenario_mapping, resolve_scenario
+
+    scen = Path(__file__).resolve().parents[2] / "config" / "scenarios"
+
+    def load(name):
+        m = load_scenario_mapping(scen / name)
+        return scenario_from_mapping(resolve_scenario({k: v for k, v in m.items() if k != "variants"}))
+
+    assert managed_nodes(load("case1_constrained.yaml")) == ("controller", "actuation")
+    assert managed_nodes(load("case1_over_can.yaml")) == ("controller",)
