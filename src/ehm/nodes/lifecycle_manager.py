@@ -39,6 +39,10 @@ START_TIMEOUT = 60.0
 TRANSITION_TIMEOUT = 10.0
 #: Wait [s wall] at the stop for the deactivation of a node (shorter: the runner's stop grace is 5 s).
 STOP_TRANSITION_TIMEOUT = 1.0
+#: Wait [s wall] for one answer before the state is asked (again): answers can be lost right after discovery.
+ANSWER_WAIT = 0.5
+#: State a node is in after a successful transition.
+GOAL = {"configure": "inactive", "activate": "active", "deactivate": "inactive", "cleanup": "unconfigured"}
 #: Spin period [s] of the waits.
 SPIN = 0.02
 
@@ -78,21 +82,45 @@ class LifecycleManager:
                                   f"({time.monotonic() - t0:.1f} s waited)")
 
     def state(self, name: str, timeout: float) -> str:
+        """The node's lifecycle state label ("unknown" without an answer within ``timeout`` [s]). Asked
+        again every :data:`ANSWER_WAIT` s: an answer can be lost while a new client's response path is not
+        matched yet (a ROS 2 service is "ready" once its request path is)."""
         from lifecycle_msgs.srv import GetState
 
-        fut = self.get[name].call_async(GetState.Request())
-        if not self._spin_until(fut.done, timeout) or fut.result() is None:
-            return "unknown"
-        return fut.result().current_state.label
+        end = time.monotonic() + timeout
+        attempt = 0
+        while True:
+            attempt += 1
+            fut = self.get[name].call_async(GetState.Request())
+            if self._spin_until(fut.done, min(ANSWER_WAIT, max(0.0, end - time.monotonic()))) \
+                    and fut.result() is not None:
+                if attempt > 1:
+                    print(f"{PREFIX} {self.fq[name]}: get_state answered at attempt {attempt}", flush=True)
+                return fut.result().current_state.label
+            self.get[name].remove_pending_request(fut)
+            if time.monotonic() >= end or self.stop():
+                return "unknown"
 
     def transition(self, name: str, label: str, timeout: float) -> float:
-        """Call transition ``label`` of node ``name``; its duration [s]. Raises TransitionError."""
+        """Call transition ``label`` of node ``name``; its duration [s]. Raises TransitionError: stuck (no
+        answer and the node not in the transition's goal state within ``timeout`` [s]) or failed."""
         from lifecycle_msgs.msg import Transition
         from lifecycle_msgs.srv import ChangeState
 
         t0 = time.monotonic()
+        end = t0 + timeout
         fut = self.change[name].call_async(ChangeState.Request(transition=Transition(label=label)))
-        if not self._spin_until(fut.done, timeout):
+        answered = self._spin_until(fut.done, min(ANSWER_WAIT, timeout))
+        while not answered and time.monotonic() < end and not self.stop():
+            # no answer yet: the node is busy in the transition, or its answer was lost (a new client):
+            # its state tells (a node stuck in a callback answers neither)
+            if self.state(name, min(ANSWER_WAIT, max(0.0, end - time.monotonic()))) == GOAL[label]:
+                self.change[name].remove_pending_request(fut)
+                print(f"{PREFIX} {self.fq[name]}: no answer to {label}, but in state '{GOAL[label]}' "
+                      f"(the answer was lost)", flush=True)
+                return time.monotonic() - t0
+            answered = fut.done()
+        if not answered:
             self.change[name].remove_pending_request(fut)
             raise TransitionError(EXIT_STUCK, f"{self.fq[name]} stuck in transition '{label}': no answer "
                                   f"within {timeout:g} s")
