@@ -5,6 +5,9 @@ processes) and record it: scripts/run.py config/scenarios/case1_constrained.yaml
 Bags (rosbag2 directory, MCAP) go to <out>/<variant>/bag (or <out>/bag for a scenario without variants);
 node parameters and logs sit next to them. With --live PORT the graph is served live in Foxglove on
 ws://127.0.0.1:PORT while it runs (scripts/live.py; layout config/foxglove/ehm_live_layout.json).
+The controller and the actuation node are managed (lifecycle) nodes: a lifecycle manager process configures
+and activates them before the run starts and deactivates them at its end or on Ctrl-C; a node stuck in or
+failing a transition is reported by name and transition and fails the run.
 Exit code: 0 if every run completed and no node died.
 """
 
