@@ -62,3 +62,43 @@ def test_a_real_time_run_is_activated_by_the_runner_and_deactivated_at_its_end(t
     assert log.index("/ehm/controller: activate ok") < log.index("/ehm/actuation: configure ok")
     rd = load_run(tmp_path / "run" / "bag")
     assert np.max(np.abs(rd.v[:, 0])) > 0.05, "the rod never moved: the valves were not enabled"
+
+
+@pytest.mark.timing          # a real-time graph on the wall clock
+def test_ctrl_c_deactivates_both_managed_nodes(tmp_path):
+    """Real-time case 1 through scripts/run.py, interrupted (SIGINT, as Ctrl-C) once both nodes are active:
+    the lifecycle manager, stopped first, deactivates the actuation node and then the controller (valves
+    neutral) while they still run; the run reports the interruption (exit code 130)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import yaml
+
+    scen = tmp_path / "rt.yaml"
+    scen.write_text(yaml.safe_dump(_case1(60.0, mode="realtime", controller={"kind": "pid"})))
+    out = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, str(ROOT / "scripts" / "run.py"), str(scen), "--out", str(out), "--quiet",
+                          "--no-description", "--no-record"], cwd=str(ROOT), stdout=subprocess.PIPE,
+                         stderr=subprocess.STDOUT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    log = out / "logs" / "lifecycle.log"
+    try:
+        end = time.monotonic() + 60.0
+        while time.monotonic() < end and not (log.exists() and "all active" in log.read_text()):
+            assert p.poll() is None, p.stdout.read().decode()
+            time.sleep(0.1)
+        assert "all active" in log.read_text()
+        time.sleep(0.5)
+        p.send_signal(signal.SIGINT)
+        text, _ = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 130, text
+    lines = log.read_text()
+    assert "/ehm/actuation: deactivate ok" in lines and "/ehm/controller: deactivate ok" in lines, lines
+    assert lines.index("/ehm/actuation: deactivate ok") < lines.index("/ehm/controller: deactivate ok")
+    assert "stopped (inactive: deactivated: valves neutral)" in (out / "logs" / "actuation.log").read_text()
