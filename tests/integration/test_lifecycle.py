@@ -3,7 +3,7 @@
 Oracles: not active ⇒ the layer is stopped like an e-stop. With the valves neutral the cylinder is
 hydraulically locked, so |ẋ| is below 2 mm/s 0.2 s after the stop (as in the e-stop and safety tests); in
 case 1 the rod moves at ≈ 0.2 m/s during each stroke, so a reactivated node moves it again well above that.
-An actuation node that is not active never starts the lockstep: no state is published at all.
+An actuation node that is not active never starts the run (lockstep or real time): no state is published.
 Real-time tests state their wall-clock margins and carry the ``timing`` marker.
 """
 
@@ -83,11 +83,14 @@ def _close(ex, nodes, probe):
         n.destroy_node()
 
 
-def test_an_actuation_node_not_activated_never_starts_the_lockstep():
-    """Lockstep: with every other start condition met, an unconfigured actuation node publishes no state;
-    configure → activate through its lifecycle services starts the run, which then completes."""
+@pytest.mark.parametrize("mode", ["sim", pytest.param("realtime", marks=pytest.mark.timing)])
+def test_an_actuation_node_not_activated_never_starts_the_run(mode):
+    """Lockstep (and real time: the plant's clock starts with the first state): with every other start
+    condition met, an unconfigured actuation node publishes no state; configure → activate through its
+    lifecycle services starts the run, which then completes. Real time: 3 s wall without a state
+    where a started run publishes one every 1 ms."""
     with ros_context() as ctx:
-        nodes = build_graph(_case1(0.5), None, context=ctx, inactive=("actuation",))
+        nodes = build_graph(_case1(0.5, mode=mode), None, context=ctx, inactive=("actuation",))
         probe = Probe(ctx)
         ex = _spin_graph(nodes, probe)
         try:
@@ -105,7 +108,10 @@ def test_an_actuation_node_not_activated_never_starts_the_lockstep():
             assert nodes["actuation"].exit_code == 0
         finally:
             _close(ex, nodes, probe)
-    assert len(probe.x) == 501, "every state of the 0.5 s run (ticks 0..500)"
+    if mode == "sim":
+        assert len(probe.x) == 501, "every state of the 0.5 s run (ticks 0..500)"
+    else:   # one state per timer callback (catch-up steps are integrated without one): ≥ 1 per 5 ms
+        assert len(probe.x) >= 100
 
 
 def test_a_controller_not_activated_keeps_the_valves_neutral_in_lockstep():
@@ -154,7 +160,9 @@ def test_deactivate_and_reactivate_in_real_time():
             _close(ex, nodes, probe)
     for node, (t_off, t_on) in windows.items():
         locked = [v for ns, _, v in probe.x if t_off + LOCK_TIME * 1e9 < ns < t_on]
-        assert len(locked) > 300, f"{node}: too few states while deactivated ({len(locked)})"
+        # 0.6 s of states; under load the real-time node publishes one per timer callback (its catch-up
+        # steps are integrated without one): at least one per 6 ms
+        assert len(locked) > 100, f"{node}: too few states while deactivated ({len(locked)})"
         assert max(abs(v) for v in locked) < LOCKED_SPEED, f"the rod moved with the {node} deactivated"
         assert any(ns > t_on and abs(v) > MOVING_SPEED for ns, _, v in probe.x), f"no motion after reactivating the {node}"
     t_off, t_on = windows["controller"]
