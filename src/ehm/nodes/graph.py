@@ -40,7 +40,7 @@ class NodeOptions:
     lifecycle manager :mod:`ehm.nodes.lifecycle_manager` drives them); False: it configures and activates
     itself at start (a node started by hand, a test). fault_transition / fault_kind: fault injection — the
     callback of this lifecycle transition (configure | activate | deactivate | cleanup) hangs until the
-    process is asked to stop ("hang") or fails ("fail").
+    process is asked to stop ("hang": SIGINT/SIGTERM of a node process, for process runs) or fails ("fail").
     """
 
     executor: str = "single"
