@@ -50,6 +50,15 @@ class ManagedLayerNode(LayerNode, LifecycleNodeMixin):
             self.trigger_activate()
         self._in_init = False
 
+    def destroy_node(self):
+        """Destroy the node and its lifecycle state machine: rclpy's LifecycleNode leaves the state machine,
+        which holds the node handle, alive (seen: later nodes in the same process missed each other's
+        /rosout records and ran slower after a few managed nodes had been destroyed)."""
+        super().destroy_node()
+        sm = getattr(self, "_state_machine", None)
+        if sm is not None:
+            sm.destroy_when_not_in_use()
+
     @property
     def lifecycle_state(self) -> str:
         """Label of the current lifecycle state (unconfigured, inactive, active, finalized, or a transition)."""
