@@ -6,8 +6,8 @@ the command stamped t_k has arrived; a command missing for ``node.lockstep_timeo
 controller) → neutral valves, the run goes on. Realtime: a wall-clock timer steps the plant with the latest
 valid command; one older than ``node.input_timeout`` [s] → neutral. Bad commands (names, length, NaN/inf,
 mode) are rejected with a logged error and count as none. /ehm/estop → neutral from the next period on.
-A managed node (:mod:`ehm.nodes.managed`): not active → neutral whatever arrives; the run (lockstep: tick 0;
-real time: the plant's clock and its first state) does not start before it is active.
+A managed node (:mod:`ehm.nodes.managed`): not active → neutral whatever arrives; in lockstep the run does
+not start before it is active.
 """
 
 from __future__ import annotations
@@ -104,8 +104,6 @@ class ActuationNode(ManagedLayerNode):
         if self.finished:
             return
         if self._t0_wall is None:
-            if not self.active:   # the run (the plant's clock, the first state) starts once the node is active
-                return
             self._t0_wall = now
             return self._publish_state()
         cmd = self._last_cmd[0] if self._last_cmd and now - self._last_cmd[1] <= self.options.input_timeout \
