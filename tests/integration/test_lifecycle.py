@@ -16,7 +16,7 @@ import pytest
 import rclpy
 
 from ehm.nodes.common import TOPICS, make_executor, qos, time_to_ns
-from ehm.nodes.inprocess import build_graph
+from ehm.nodes.inprocess import build_graph, graph_executor
 from ehm.sim.scenario import deep_merge, load_scenario_mapping
 from ros_helpers import ros_context, spin_until
 
@@ -71,7 +71,9 @@ class Probe:
 
 
 def _spin_graph(nodes, probe):
-    ex = make_executor("single", context=probe.node.context)
+    # real time in one process needs the events executor (graph_executor): on the single-threaded one this
+    # graph stepped ~670 of 1000 periods/s and the probe received the states ~1.7 s late
+    ex = make_executor(graph_executor(nodes), context=probe.node.context)
     for n in [*nodes.values(), probe.node]:
         ex.add_node(n)
     return ex
