@@ -152,3 +152,14 @@ if __name__ == "__main__":   # print the cycles (a tool while refactoring)
     for m, d in forbidden_imports(g):
         print("forbidden:", m, "->", d)
     pytest.main([__file__])
+
+
+#: Longest a layer node file may be [lines] (issue 13: thin nodes; their real-time paths are in
+#: ehm.nodes.wallclock, the behaviour in the ROS-free layers of ehm.sim.layers).
+LAYER_NODE_MAX_LINES = 120
+
+
+@pytest.mark.parametrize("node", ["command", "planner", "controller", "actuation"])
+def test_layer_node_files_are_thin(node):
+    n = len((SRC / "ehm" / "nodes" / f"{node}.py").read_text().splitlines())
+    assert n <= LAYER_NODE_MAX_LINES, f"ehm/nodes/{node}.py has {n} lines (at most {LAYER_NODE_MAX_LINES})"

@@ -3,46 +3,33 @@
 states, in lockstep the state batches and /clock). Lockstep: the node owns time; once the graph is up
 (``node.wait_for``, from the schedule) it publishes the state of tick k and advances the plant to k+1 when
 the command stamped t_k has arrived; a command missing for ``node.lockstep_timeout`` (wall: a dead
-controller) → neutral valves, the run goes on. Realtime: once the graph is up (``node.wait_for``, the
-readers of the states, plan and setpoints) the plant is stepped over every control period that is due
-(woken by the node's own spin loop in its process — precise wake-ups — or else by a wall timer; a late
-wake-up never skips a period, it steps all that are due), each period with the freshest valid
-command and its own published state stamped with the period's time t_k (:mod:`ehm.realtime.periods`); a
-command whose stamp (that of the state it was computed from) is older than ``node.input_timeout`` [s] →
-neutral. With ``node.period_record`` set the record of every period is written there at the end (npz).
+controller) → neutral valves, the run goes on. Real time: :class:`ehm.nodes.wallclock.ActuationWallClock`.
 Bad commands (names, length, NaN/inf, mode) are rejected with a logged error and count as none.
-/ehm/estop → neutral from the next period on.
-A managed node (:mod:`ehm.nodes.managed`): not active → neutral whatever arrives; the run does not
-start before it is active.
+/ehm/estop → neutral from the next period on. A managed node (:mod:`ehm.nodes.managed`): not active →
+neutral whatever arrives; the run does not start before it is active.
 """
 
 from __future__ import annotations
 
 import sys
-import time
 
 import numpy as np
 
 from ehm.nodes import PROGRESS_PREFIX
-from ehm.nodes.adapter import MeasurementPublisher, StartGate, stamp_ns_of
+from ehm.nodes.adapter import MeasurementPublisher, StartGate
 from ehm.nodes.managed import ManagedLayerNode
 from ehm.nodes.process import run_node
+from ehm.nodes.wallclock import ActuationWallClock
 from ehm.nodes.wiring import valve_from_msg
-from ehm.realtime.periods import NO_COMMAND, PeriodClock, PeriodLog
 from ehm.sim import build
 
 #: Sim time [s] between two progress lines (read by the runner's display and fault-injection hooks).
 PROGRESS_PERIOD = 0.1
 #: Ticks advanced per watchdog call (every 20 ms wall) once the controller is presumed dead (lockstep).
 DEAD_BATCH = 10
-#: Most control periods the real-time mode steps at once to catch up with the clock, each with its own
-#: published state; beyond, the periods are not simulated (the clock is shifted, logged).
-MAX_CATCH_UP = 5
-#: Longest the real-time spin loop waits in the executor before it looks at the clock again [s].
-MAX_WAIT = 0.02
 
 
-class ActuationNode(ManagedLayerNode):
+class ActuationNode(ActuationWallClock, ManagedLayerNode):
     layer_name = "actuation"
 
     def __init__(self, **kwargs):
@@ -114,77 +101,6 @@ class ActuationNode(ManagedLayerNode):
         if not (self.done or self.finished) and self.gate.poll():
             self.ticker.watch()
 
-    # -- realtime ---------------------------------------------------------------------------------------
-    def _on_command(self, cmd, msg) -> None:
-        self._last_cmd = (cmd, stamp_ns_of(msg), time.time_ns())
-
-    def _start_realtime(self) -> None:
-        self.clock = PeriodClock(time.time_ns(), self.setup.period_ns, MAX_CATCH_UP)
-        if self.options.period_record:
-            self.periods = PeriodLog(self.setup.n_ticks + 1)
-        self._publish_state()
-
-    def _on_period_timer(self) -> None:
-        """Real time, driven by any executor (an in-process graph, a test's own spin): the timer only wakes
-        the node; which periods are due and what each is stepped with is the period clock's, as in
-        :meth:`spin_once` (a late timer steps every period due, each with its own state)."""
-        if self.finished or self.done:
-            return
-        if self.clock is None:
-            self.gate.poll()
-        elif self.clock.until_next(time.time_ns()) <= 0:
-            self._realtime_step()
-
-    def spin_once(self, executor) -> None:
-        """The process's spin loop (:func:`ehm.nodes.process.run_node`), which replaces the period timer
-        (cancelled at the first call: its wake-ups would only cost CPU). Real time: serve the executor
-        until the next period is due (at most MAX_WAIT), then step every period due and serve the executor
-        once more without waiting (its other work is served even when behind). Lockstep: one spin_once."""
-        timer = getattr(self, "_period_timer", None)
-        if timer is not None:
-            timer.cancel()
-            self.destroy_timer(timer)
-            self._period_timer = None
-        if self.lockstep or self.finished or self.done:
-            executor.spin_once(timeout_sec=0.05)
-            return
-        if self.clock is None:
-            self.gate.poll()
-            executor.spin_once(timeout_sec=MAX_WAIT)
-            return
-        wait = self.clock.until_next(time.time_ns())
-        if wait > 0:
-            executor.spin_once(timeout_sec=min(wait / 1e9, MAX_WAIT))
-            return
-        self._realtime_step()
-        executor.spin_once(timeout_sec=0.0)
-
-    def _realtime_step(self) -> None:
-        """Step the plant over every period due, each with the freshest valid command and its own state."""
-        now = time.time_ns()
-        skipped = self.clock.skipped
-        due = self.clock.due(now)
-        if self.clock.skipped > skipped:
-            self.rt_skipped = self.clock.skipped * self.dt
-            self._log_lost(lambda: f"real time lost: {self.clock.skipped - skipped} periods beyond {MAX_CATCH_UP} "
-                                   f"behind not simulated ({self.clock.skipped} so far)")
-        timeout_ns = self.options.input_timeout * 1e9
-        for _ in range(due):
-            if self.finished:
-                return
-            cmd, stamp, arrival = self.neutral, NO_COMMAND, NO_COMMAND
-            if self._last_cmd is not None and self.clock.stamp(self.k) - self._last_cmd[1] <= timeout_ns:
-                cmd, stamp, arrival = self._last_cmd
-            if self.periods is not None:
-                self.periods.record(self.clock.stamp(self.k + 1), now, stamp, arrival)
-            self.clock.k = self.k + 1
-            self._advance(cmd)
-
-    def close(self) -> None:
-        """Write the period record (real time, ``node.period_record`` set)."""
-        if self.periods is not None:
-            self.periods.save(self.options.period_record, self.setup.period_ns, self.clock.skipped)
-            self.periods = None
 
 
 def main(argv=None) -> int:

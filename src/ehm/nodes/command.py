@@ -6,24 +6,23 @@ workspace; silent longer than the teleop timeout → hold; NaN/inf twists reject
 /ehm/estop: hold the measured positions, resume where stopped (``CommandLayer.set_estop``). Lockstep:
 acts on the states of command ticks (/ehm/cylinder_states/planner_rate, deserialised at those ticks only;
 an invalid one skips its tick); the arm's measured pose of every tick from /ehm/cylinder_states/batch.
-Realtime: every state from /ehm/cylinder_states, a timer at the command rate. See docs/design.md.
+Real time: :class:`ehm.nodes.wallclock.CommandWallClock`. See docs/design.md.
 """
 
 from __future__ import annotations
 
 import sys
-import time
 
-from ehm.nodes.adapter import LayerNode, stamp_ns_of
+from ehm.nodes.adapter import LayerNode
 from ehm.nodes.convert import batch_measurements, joint_state_msg, measurement_from_msgs, pose_msg
 from ehm.nodes.process import run_node
-from ehm.nodes.topics import TOPICS
+from ehm.nodes.wallclock import CommandWallClock
 from ehm.nodes.wiring import twist_from_msg
 from ehm.sim import build
 from ehm.sim.layers import CommandLayer
 
 
-class CommandNode(LayerNode):
+class CommandNode(CommandWallClock, LayerNode):
     layer_name = "command"
 
     def __init__(self, **kwargs):
@@ -51,13 +50,6 @@ class CommandNode(LayerNode):
 
             self.goals = GoalInterface(self, self.layer, self._command_time, self.lockstep, 1.0 / sc.rates.command)
         self.get_logger().info(f"command layer: mode '{sc.command.mode}' for {self.names}")
-
-    def _now(self) -> float:
-        """Run time [s]: sim time in lockstep (of the last command tick), wall time since start otherwise."""
-        if self.lockstep:
-            return self._sim_t
-        self._t0_wall = self._t0_wall or time.monotonic()
-        return time.monotonic() - self._t0_wall
 
     def _command_time(self) -> tuple[float, int]:
         """(t [s], stamp [ns]) of now for goal inputs: the last command tick (lockstep), the run clock."""
@@ -110,11 +102,6 @@ class CommandNode(LayerNode):
         if self.goals is not None:
             self.goals.settle()
 
-    def _on_state(self, meas, msg) -> None:   # real time: every state
-        self._measured(stamp_ns_of(msg), meas)
-        if self.goals is not None:   # real time: every state is monitored
-            self.goals.observe(self._now(), meas)
-
     def _publish(self, ns: int, sp) -> None:
         self.pub_sp.publish(joint_state_msg(ns, self.names, sp.position, sp.velocity))
         if sp.pose is not None:
@@ -122,13 +109,6 @@ class CommandNode(LayerNode):
         if not sp.valid:
             self.get_logger().warn(f"setpoint limited: {sp.message}", throttle_duration_sec=2.0)
 
-    def _realtime_tick(self):
-        if self.initialised:
-            t = self._now()
-            self._estop_transition(t, self._last_meas)
-            self._publish(self.get_clock().now().nanoseconds, self.layer.tick(t))
-            if self.goals is not None:
-                self.goals.settle()
 
 
 def main(argv=None) -> int:

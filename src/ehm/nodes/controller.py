@@ -11,9 +11,7 @@ stamped t_k have arrived (the schedule's controller layer); a plan that does not
 a plan older than ``node.input_timeout`` [s] or invalid feedback → valves neutral and an error log;
 /ehm/estop true → valves neutral every tick, the controller's state frozen. The tank pressure comes with
 /ehm/hydraulics (no machine file is read here).
-Real time: newest-sample inputs; each command is computed on the arrival of a state, at the time of its
-stamp, and stamped with it (the actuation node and the analysis measure its age from there); a plan is
-taken from the first state at or after its stamp, so that the reference is never propagated backwards.
+Real time: :class:`ehm.nodes.wallclock.ControllerWallClock` (newest-sample inputs, a command per state).
 A managed node (:mod:`ehm.nodes.managed`): not active → valves neutral as on an e-stop.
 """
 
@@ -21,17 +19,17 @@ from __future__ import annotations
 
 import sys
 
-from ehm.nodes.adapter import stamp_ns_of
 from ehm.nodes.convert import controller_state_msg, measurement_from_msgs, planned_from_msg, valve_msg
 from ehm.nodes.managed import ManagedLayerNode
 from ehm.nodes.process import run_node
+from ehm.nodes.wallclock import ControllerWallClock
 from ehm.realtime.plan_gate import PlanGate
 from ehm.signals import Reference
 from ehm.sim import build
 from ehm.sim.layers import ControlLayer
 
 
-class ControllerNode(ManagedLayerNode):
+class ControllerNode(ControllerWallClock, ManagedLayerNode):
     layer_name = "controller"
 
     def __init__(self, **kwargs):
@@ -101,27 +99,6 @@ class ControllerNode(ManagedLayerNode):
         self.pub_state.publish(controller_state_msg(ns, self.kind, self.names, step.reference, step.output,
                                                     self.truth.at(t)))
 
-    # -- realtime ---------------------------------------------------------------------------------------
-    def _realtime_plan(self, sample, msg) -> None:
-        self._plans.put(stamp_ns_of(msg) / 1e9, sample)
-
-    def _realtime_hyd(self, hs, msg) -> None:
-        js = self.latest.get("state")
-        if js is not None:
-            self._realtime_tick(js, js)
-
-    def _realtime_tick(self, js, msg) -> None:
-        """Act on the newest state once the hydraulic state of its period is there too (the law reads
-        both; a lost one skips that period: the actuation node holds the previous command over it)."""
-        ns = stamp_ns_of(msg)   # the state's own time: the command answers it and carries its stamp
-        hs = self.latest.get("hyd")
-        if ns == self._acted_ns or (self.reads_hydraulics and (hs is None or stamp_ns_of(hs) < ns)):
-            return
-        self._acted_ns = ns
-        t = ns / 1e9
-        if (plan := self._plans.take(t)) is not None:
-            self.layer.set_plan(*plan)
-        self._control(ns, t, js, hs)
 
 
 def main(argv=None) -> int:

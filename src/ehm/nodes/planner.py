@@ -1,16 +1,12 @@
 """Planner node: /ehm/setpoints (20 Hz) → /ehm/planned (100 Hz), the nonlinear-filter planner with the
-bounds from the scenario's ``planner`` section; each CylinderTrajectory carries the bounds in force.
-
-Activation without a jump: the planner is reset from the first measured state. Setpoints with NaN/inf, a
-wrong length or unknown/missing names are rejected with a logged error; the last valid target stays.
-/ehm/estop true → the planner is frozen at the measured state (at rest) and publishes that; after the
-release it plans from there to the next setpoint. Lockstep: planner tick k is processed when the state
-stamped t_k and, on command ticks, the setpoint stamped t_k have arrived (the schedule's planner layer); a
-setpoint missing for ``node.lockstep_timeout`` wall seconds → the last target is kept. The cylinders' areas
-and strokes come from the resolved scenario (no plant is built here). With ``planner.bounds: machine`` the
-node also takes /ehm/hydraulics (lockstep: the planner ticks' messages, waited for like the state) and hands
-each planner tick's state to the planner, which recomputes its bounds from it; the parameters
-``limits.speed_scale`` and ``limits.speed_cap`` set a live operator limit (a bad value is refused).
+bounds of the scenario's ``planner`` section (each CylinderTrajectory carries the bounds in force), reset
+from the first measured state (no jump). Bad setpoints (NaN/inf, length, names) are rejected with a logged
+error; the last valid target stays. /ehm/estop → frozen at the measured state, planning from there after
+the release. Lockstep: tick k waits for the state stamped t_k and, on command ticks, the setpoint (missing
+for ``node.lockstep_timeout`` → last target kept). Areas and strokes come from the resolved scenario (no
+plant here). ``planner.bounds: machine``: /ehm/hydraulics too, bounds recomputed from each tick's state;
+live operator limit through ``limits.speed_scale`` / ``limits.speed_cap`` (a bad value is refused).
+Real time: :class:`ehm.nodes.wallclock.PlannerWallClock`.
 """
 
 from __future__ import annotations
@@ -20,20 +16,20 @@ import sys
 from ehm.nodes.adapter import LayerNode
 from ehm.nodes.convert import measurement_from_msgs, planned_msg
 from ehm.nodes.process import run_node
+from ehm.nodes.wallclock import PlannerWallClock
 from ehm.nodes.wiring import setpoint_from_msg
 from ehm.sim import build
 from ehm.sim.layers import PlanningLayer
 
 
-class PlannerNode(LayerNode):
+class PlannerNode(PlannerWallClock, LayerNode):
     layer_name = "planner"
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         sc = self.scenario
         with build.section("plant"):
-            geometry = build.cylinder_geometry(sc.plant)
-        head, rod, stroke = build.geometry_arrays(geometry)
+            head, rod, stroke = build.geometry_arrays(build.cylinder_geometry(sc.plant))
         with build.section("planner"):
             self.layer = PlanningLayer(build.build_planner(sc, head, rod), self.names, sc.command.reference_hold,
                                        1.0 / sc.rates.command, stroke)
@@ -114,16 +110,6 @@ class PlannerNode(LayerNode):
         self._observe(inputs["state"], inputs.get("hyd"))
         self.pub.publish(planned_msg(self.stamp(k), self.names, self._plan(t, inputs["state"])))
 
-    def _realtime_tick(self):
-        if not self.initialised:
-            return
-        ns = self.get_clock().now().nanoseconds
-        t = ns / 1e9
-        sp = self.latest.pop("setpoint", None)
-        if sp is not None:
-            self._set_setpoint(t, sp)
-        self._observe(self.latest.get("state"), self.latest.get("hyd"))
-        self.pub.publish(planned_msg(ns, self.names, self._plan(t, self.latest.get("state"))))
 
 
 def main(argv=None) -> int:
