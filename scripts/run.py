@@ -16,7 +16,9 @@ from __future__ import annotations
 import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
 
 import argparse
+import faulthandler
 import os
+import signal
 import sys
 from pathlib import Path
 
@@ -27,6 +29,8 @@ from ehm.runner import run_scenario_file  # noqa: E402
 
 
 def main(argv=None) -> int:
+    # `kill -USR1 <pid>` prints every thread's stack to stderr (a run that does not end: where it waits)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scenario", help="scenario YAML (e.g. config/scenarios/case1_constrained.yaml)")
     ap.add_argument("--out", help="output directory (default bags/<scenario name>)")

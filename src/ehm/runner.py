@@ -110,6 +110,10 @@ def pinned_cpus(pin: bool) -> dict[str, set[int]]:
     return {"actuation": {cpus[0]}, "controller": {cpus[1]}}
 
 
+#: Wait [s] for a node process to be reaped after its SIGKILL at the stop, before the runner goes on without it.
+KILL_WAIT = 10.0
+
+
 def _child_setup(nice: int, cpus: set[int] | None):
     def setup():
         if nice:
@@ -395,7 +399,11 @@ class GraphRun:
                     os.killpg(p.pid, signal.SIGKILL)
                 except ProcessLookupError:
                     pass
-                p.wait()
+                try:
+                    p.wait(KILL_WAIT)
+                except subprocess.TimeoutExpired:   # not reaped (a process in the kernel): say so, go on
+                    print(f"[run] warning: node '{node}' (pid {p.pid}) still there {KILL_WAIT} s after SIGKILL",
+                          file=sys.stderr, flush=True)
 
     def run(self, timeout: float | None = None, show_progress: bool = True, drain: float = 1.0,
             hook=None) -> RunResult:

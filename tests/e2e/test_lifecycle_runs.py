@@ -17,6 +17,7 @@ import pytest
 from ehm.analysis.bagdata import load_run
 from ehm.runner import GraphRun
 from ehm.sim.scenario import deep_merge, load_scenario_mapping
+from ros_helpers import communicate_or_explain
 
 pytestmark = [pytest.mark.e2e, pytest.mark.ros]
 ROOT = Path(__file__).resolve().parents[2]
@@ -92,7 +93,7 @@ def test_ctrl_c_deactivates_both_managed_nodes(tmp_path):
         assert "all active" in log.read_text()
         time.sleep(0.5)
         p.send_signal(signal.SIGINT)
-        text, _ = p.communicate(timeout=60)
+        text = communicate_or_explain(p, 60, out / "logs")
     finally:
         if p.poll() is None:
             p.kill()
