@@ -45,7 +45,7 @@ def communicate_or_explain(p, timeout: float, logs=None) -> str:
         return p.communicate(timeout=timeout)[0].decode(errors="replace")
     except subprocess.TimeoutExpired:
         pass
-    ps = subprocess.run(["ps", "-eo", "pid,ppid,cls,rtprio,stat,pcpu,wchan:24,args"], capture_output=True,
+    ps = subprocess.run(["ps", "-ww", "-eo", "pid,ppid,cls,rtprio,stat,pcpu,wchan:24,args"], capture_output=True,
                         text=True).stdout.splitlines()
     ps = "\n".join([ps[0]] + [ln for ln in ps[1:] if "ehm" in ln or "run.py" in ln])
     p.send_signal(signal.SIGUSR1)
