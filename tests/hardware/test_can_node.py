@@ -40,32 +40,47 @@ U = 0.1
 #: Period of the stand-in controller's commands [s]: a fifth of the command timeout keeps them fresh, and
 #: leaves this one Python thread time for the bridge's own 1 kHz updates and the bus monitor
 COMMAND_PERIOD = 0.01
-#: The bus monitor reads the bus every this [s]: a frame's time on the monitor is up to this late
+#: The bus monitor reads the bus every this [s]: a frame's time on the monitor is up to this late. The
+#: harness's other work (taking the node's messages) runs at this period too, not
+#: every bridge period: this process hosts the bridge under SCHED_FIFO, and beyond ~90 % of a CPU the kernel's
+#: fair-server reservation preempts it for up to 50 ms each second — past the ECU's 40 ms heartbeat timeout
 MONITOR_PERIOD = 0.002
+#: The stand-in's executor (its command timer, service clients) is spun every this [s]: an rclpy
+#: spin_once costs ~0.25 ms here; the commands still come every COMMAND_PERIOD to EXECUTOR_PERIOD later
+EXECUTOR_PERIOD = COMMAND_PERIOD / 2
 #: SCHED_FIFO priority of this process while it hosts the bridge node (the scenario's bridge_fifo)
 BRIDGE_FIFO = 40
 
 
 class BusMonitor:
-    """A listening member of the loopback channel: (monotonic receive time, frame name, values or None
-    for a frame that fails its checksum)."""
+    """A listening member of the loopback channel. ``poll`` only stores (monotonic receive time, raw frame);
+    ``of(name)`` decodes that frame's entries when asked, once each: decoding every frame as it arrives
+    doubled the decoding this process does beside the bridge's own, and the extra CPU time pushed this
+    SCHED_FIFO process to ~95 % of a CPU, where the kernel's fair-server reservation preempts it for 50 ms
+    every second (past the ECU's 40 ms heartbeat timeout)."""
 
     def __init__(self, channel, codec: FrameCodec):
         self.bus = LoopbackBus(channel)
         self.codec = codec
-        self.frames: list = []
+        self.frames: list = []          # (monotonic receive time, python-can Message)
+        self._decoded: dict = {}        # name -> (frames scanned, [(time, values or None)])
 
     def poll(self) -> None:
         while True:
             msg = self.bus.recv(timeout=0.0)
             if msg is None:
                 return
-            f = self.codec.decode(msg)
-            if f is not None:
-                self.frames.append((time.monotonic(), f.name, f.values if f.crc_ok else None))
+            self.frames.append((time.monotonic(), msg))
 
     def of(self, name):
-        return [(t, v) for t, n, v in self.frames if n == name]
+        """[(receive time, values, or None for a frame that fails its checksum)] of frame ``name``."""
+        frame_id = self.codec.frames[name].frame_id
+        scanned, out = self._decoded.get(name, (0, []))
+        for t, msg in self.frames[scanned:]:
+            if msg.arbitration_id == frame_id and (f := self.codec.decode(msg)) is not None:
+                out.append((t, f.values if f.crc_ok else None))
+        self._decoded[name] = (len(self.frames), out)
+        return list(out)
 
     def close(self):
         self.bus.shutdown()
@@ -162,15 +177,17 @@ class NodeRig:
 
     def spin_until(self, predicate, timeout):
         deadline = time.monotonic() + timeout
-        next_poll = 0.0
+        next_poll = next_spin = 0.0
         while time.monotonic() < deadline:
             self.node.poll()                     # sleeps until the bridge's next period
-            self.ex.spin_once(timeout_sec=0.0)
-            self._drain()
             now = time.monotonic()
-            if now >= next_poll:
+            if now >= next_poll:                 # the harness's own work, every MONITOR_PERIOD
+                self._drain()
                 self.monitor.poll()
                 next_poll = now + MONITOR_PERIOD
+            if now >= next_spin:                 # the stand-in's timer and service clients
+                self.ex.spin_once(timeout_sec=0.0)
+                next_spin = now + EXECUTOR_PERIOD
             if predicate():
                 return True
         self.monitor.poll()
@@ -444,10 +461,15 @@ def test_stuck_sensor_gives_neutral_and_an_error(node_rig):
         rig.spin(0.3)
         first_fault(rig, t_enabled, ("cylinder position sensor stuck",))
         pos = [(t, v["Position"]) for t, v in rig.monitor.of("Position_Cylinder") if v is not None]
+        # the last change dated on the bus (at most MONITOR_PERIOD after it was sent; later if this process
+        # was held up: then earlier than the monitor says) bounds the latency from above; the bridge's own
+        # receive time of it (what its window counts from) bounds it from below: never before the window
         t_fault = next(t for (t, p), (_, q) in zip(pos[::-1][1:], pos[::-1]) if p != q) - MONITOR_PERIOD
-        dt = rig.neutral_after(t_fault) - t_fault
+        t_seen = rig.core.decoder.values[(0, "position")].changed_at
+        t_neutral = rig.neutral_after(t_fault)
         stuck_time = rig.core.config.safety.stuck_time
-        assert stuck_time - 0.005 <= dt <= stuck_time + rig.core.config.timeouts.command
+        assert t_neutral - t_seen >= stuck_time - 1e-9, (t_neutral, t_seen)
+        assert t_neutral - t_fault <= stuck_time + rig.core.config.timeouts.command, (t_neutral, t_fault)
         assert any("position sensor stuck" in e for e in rig.errors_after(t_fault)), rig.errors_after(t_fault)
         assert rig.states[-1][0] > time.monotonic() - 0.1     # a stuck sensor is still data: states go on
         assert_still_running(rig, t_fault)

@@ -48,8 +48,9 @@ from ehm.hardware.launch import BRIDGE_NODE_NAME, bridge_for_scenario
 from ehm.hardware.safety import BridgeState
 from ehm.nodes.topics import node_topic
 from ehm.nodes.safety import fq_name
-from ehm.nodes.common import (TOPICS, control_publisher, control_subscription, hydraulics_msg, node_config,
-                              node_kwargs, qos, run_node, state_msg)
+from ehm.nodes.common import (TOPICS, control_publisher, control_subscription, node_config, node_kwargs, qos,
+                              run_node)
+from ehm.nodes.convert import StateMessages
 from ehm.nodes.graph import node_setup
 from ehm.nodes.qos import latched_qos
 from ehm.runner import PROGRESS_PREFIX
@@ -118,9 +119,11 @@ class CanBridgeNode(Node):
         if sorted(self.names) != sorted(self.core.names):
             raise ConfigError("can.sections", f"CAN sections {self.core.names} are not the cylinders {self.names}")
         self._order = [self.core.names.index(n) for n in self.names]
+        self._identity_order = self._order == list(range(len(self.names)))
         cfg = self.core.config
         self.head_area = self.core.decoder.head_area[self._order]
         self.rod_area = self.core.decoder.rod_area[self._order]
+        self._messages = StateMessages(self.names, self.head_area, self.rod_area)
         self.dt = self.setup.period_ns / 1e9
         # the freshness of each position frame (the controller's feedback), at the control rate
         self._pos_frames = tuple(dict.fromkeys(cfg.cylinder(n).position.message for n in self.names))
@@ -261,6 +264,8 @@ class CanBridgeNode(Node):
     def _measurement(self) -> CylinderMeasurement:
         """The bridge's measurement in the scenario's cylinder order."""
         m = self.core.measurement()
+        if self._identity_order:
+            return m
         o = self._order
         return CylinderMeasurement(position=m.position[o], velocity=m.velocity[o], head_pressure=m.head_pressure[o],
                                    rod_pressure=m.rod_pressure[o], head_flow=m.head_flow[o], rod_flow=m.rod_flow[o],
@@ -327,10 +332,9 @@ class CanBridgeNode(Node):
 
     def _publish_state(self) -> None:
         ns = self.get_clock().now().nanoseconds
-        meas = self._measurement()
-        js = state_msg(ns, self.names, meas, self.head_area, self.rod_area)
+        js, hs = self._messages.fill(ns, self._measurement())
         self.pub_state.publish(js)
-        self.pub_hyd.publish(hydraulics_msg(ns, self.names, meas, 0.0))
+        self.pub_hyd.publish(hs)
         if self.n_published % self.setup.schedule.planner_every == 0:
             self.pub_state_slow.publish(js)
         self.n_published += 1

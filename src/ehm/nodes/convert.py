@@ -86,6 +86,39 @@ def hydraulics_msg(ns: int, names: Sequence[str], meas: CylinderMeasurement, tip
                         tipping_moment=float(tipping_moment), tank_pressure=float(meas.tank_pressure))
 
 
+class StateMessages:
+    """The (JointState, HydraulicState) of :func:`state_msg` and :func:`hydraulics_msg` for a publisher at
+    the 1 kHz rate, filled into two message objects made once instead of built anew each period (~13 µs
+    against ~55 µs here: the messages' field setters and headers dominate). Only for messages handed to an
+    rclpy publisher, which serialises them at ``publish``: a receiver never holds these objects."""
+
+    def __init__(self, names: Sequence[str], head_area, rod_area, frame_id: str = "base_link"):
+        self.head_area = np.asarray(head_area, dtype=float)
+        self.rod_area = np.asarray(rod_area, dtype=float)
+        self.joint_state = JointState(header=Header(frame_id=frame_id), name=list(names))
+        self.hydraulics = HydraulicState(header=Header(frame_id=frame_id), name=list(names))
+
+    def fill(self, ns: int, meas: CylinderMeasurement, tipping_moment: float = 0.0):
+        """The two messages for ``meas`` at ``ns`` [ns] (the same objects on every call)."""
+        sec, nanosec = divmod(int(ns), NS_PER_S)
+        js, hs = self.joint_state, self.hydraulics
+        for stamp in (js.header.stamp, hs.header.stamp):
+            stamp.sec, stamp.nanosec = sec, nanosec
+        js.position = meas.position.tolist()
+        js.velocity = meas.velocity.tolist()
+        js.effort = (meas.head_pressure * self.head_area - meas.rod_pressure * self.rod_area).tolist()
+        hs.head_pressure = meas.head_pressure.tolist()
+        hs.rod_pressure = meas.rod_pressure.tolist()
+        hs.head_flow = meas.head_flow.tolist()
+        hs.rod_flow = meas.rod_flow.tolist()
+        hs.supply_pressure = float(meas.supply_pressure)
+        hs.pump_flow = float(meas.pump_flow)
+        hs.load_sensing_pressure = float(meas.load_sensing_pressure)
+        hs.tipping_moment = float(tipping_moment)
+        hs.tank_pressure = float(meas.tank_pressure)
+        return js, hs
+
+
 def measurement_from_msgs(names: Sequence[str], js, hs, tank_pressure: float = 0.0) -> CylinderMeasurement:
     """CylinderMeasurement from a JointState and a HydraulicState (validated; ValueError if bad). The tank
     pressure [Pa] is the HydraulicState's; ``tank_pressure`` only where there is none (``hs`` None)."""
