@@ -44,10 +44,22 @@ class Probe:
         self.node = rclpy.create_node("lifecycle_probe", context=ctx)
         self.x: list[tuple[int, float, float]] = []     # (stamp ns, x, ẋ)
         self.u: list[tuple[int, float]] = []            # (stamp ns, spool command)
-        self.node.create_subscription(JointState, TOPICS["cylinder_states"], lambda m: self.x.append(
-            (time_to_ns(m.header.stamp), m.position[0], m.velocity[0])), qos())
-        self.node.create_subscription(ValveCommand, TOPICS["valve_commands"], lambda m: self.u.append(
-            (time_to_ns(m.header.stamp), m.command[0])), qos())
+        # (arrival ns, ẋ) and (arrival ns, command): a window that ends when a transition is requested is
+        # judged by arrival — whatever arrived before the request was computed before it; a message's stamp
+        # is the state it answers, which a lagging actuation node dates earlier than the wall clock
+        self.x_rx: list[tuple[int, float]] = []
+        self.u_rx: list[tuple[int, float]] = []
+
+        def on_state(m):
+            self.x.append((time_to_ns(m.header.stamp), m.position[0], m.velocity[0]))
+            self.x_rx.append((time.time_ns(), m.velocity[0]))
+
+        def on_command(m):
+            self.u.append((time_to_ns(m.header.stamp), m.command[0]))
+            self.u_rx.append((time.time_ns(), m.command[0]))
+
+        self.node.create_subscription(JointState, TOPICS["cylinder_states"], on_state, qos())
+        self.node.create_subscription(ValveCommand, TOPICS["valve_commands"], on_command, qos())
         self.change = {n: self.node.create_client(ChangeState, f"{ns}/{n}/change_state") for n in ("controller", "actuation")}
         self.get = {n: self.node.create_client(GetState, f"{ns}/{n}/get_state") for n in ("controller", "actuation")}
 
@@ -136,9 +148,9 @@ def test_a_controller_not_activated_keeps_the_valves_neutral_in_lockstep():
 def test_deactivate_and_reactivate_in_real_time():
     """Real-time case 1 (PID, one process; the nodes configured and activated by build_graph): the
     actuation node deactivated through its change_state service while the rod moves → the rod is locked
-    (|ẋ| < 2 mm/s in every state stamped from 0.2 s after the answer on, until the reactivation); activated
-    again → it moves again within 2 s. The same for the controller, whose valve commands are then neutral
-    from one control period (1 ms) + 20 ms of scheduling slack after the answer on. Margins in wall time."""
+    (|ẋ| < 2 mm/s in every state that arrives from 0.2 s after the answer on until the reactivation is
+    asked for); activated again → it moves again within 2 s. The same for the controller, whose valve commands are then neutral
+    from one control period (1 ms) + 20 ms of delivery slack after the answer on. Margins in wall time."""
     mapping = _case1(8.0, mode="realtime", controller={"kind": "pid"})   # PID: no /ehm/hydraulics at 1 kHz
     with ros_context() as ctx:
         nodes = build_graph(mapping, None, context=ctx)
@@ -161,13 +173,13 @@ def test_deactivate_and_reactivate_in_real_time():
         finally:
             _close(ex, nodes, probe)
     for node, (t_off, t_on) in windows.items():
-        locked = [v for ns, _, v in probe.x if t_off + LOCK_TIME * 1e9 < ns < t_on]
+        locked = [v for ns, v in probe.x_rx if t_off + LOCK_TIME * 1e9 < ns < t_on]
         # 0.6 s of states; under load the real-time node publishes one per timer callback (its catch-up
         # steps are integrated without one; seen: 17 under a load of 5 on 2 cores): at least 10
         assert len(locked) > 10, f"{node}: too few states while deactivated ({len(locked)})"
         assert max(abs(v) for v in locked) < LOCKED_SPEED, f"the rod moved with the {node} deactivated"
         assert any(ns > t_on and abs(v) > MOVING_SPEED for ns, _, v in probe.x), f"no motion after reactivating the {node}"
     t_off, t_on = windows["controller"]
-    cmds = [u for ns, u in probe.u if t_off + 0.021e9 < ns < t_on]
+    cmds = [u for ns, u in probe.u_rx if t_off + 0.021e9 < ns < t_on]
     assert cmds and all(u == 0.0 for u in cmds), "the controller sent a valve command that is not neutral while inactive"
     assert any(u != 0.0 for ns, u in probe.u if ns > t_on), "the valves never opened again after reactivating"
