@@ -92,35 +92,32 @@ class ManagedLayerNode(LayerNode, LifecycleNodeMixin):
         self._set_inactive(True, detail)
 
     # -- transitions (rclpy.lifecycle callbacks) -----------------------------------------------------------
-    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
-        fault = self._fault("configure")
+    def _transition(self, transition: str, act) -> TransitionCallbackReturn:
+        """A transition callback: its injected fault if there is one, else ``act()`` and SUCCESS."""
+        fault = self._fault(transition)
         if fault is not None:
             return fault
-        self._stopped_because("inactive: configured, waiting for activate")
-        self.get_logger().info("configured (valves neutral until activated)")
+        act()
         return TransitionCallbackReturn.SUCCESS
+
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        def act():
+            self._stopped_because("inactive: configured, waiting for activate")
+            self.get_logger().info("configured (valves neutral until activated)")
+        return self._transition("configure", act)
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        fault = self._fault("activate")
-        if fault is not None:
-            return fault
-        self._set_inactive(False)
-        self.get_logger().info("active: valves enabled")
-        return TransitionCallbackReturn.SUCCESS
+        def act():
+            self._set_inactive(False)
+            self.get_logger().info("active: valves enabled")
+        return self._transition("activate", act)
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
-        fault = self._fault("deactivate")
-        if fault is not None:
-            return fault
-        self._stopped_because("deactivated: valves neutral")
-        return TransitionCallbackReturn.SUCCESS
+        return self._transition("deactivate", lambda: self._stopped_because("deactivated: valves neutral"))
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
-        fault = self._fault("cleanup")
-        if fault is not None:
-            return fault
-        self._stopped_because("unconfigured (cleaned up): waiting for configure → activate")
-        return TransitionCallbackReturn.SUCCESS
+        return self._transition("cleanup", lambda: self._stopped_because(
+            "unconfigured (cleaned up): waiting for configure → activate"))
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._stopped_because("shut down")
