@@ -16,9 +16,7 @@ from __future__ import annotations
 import _venv  # noqa: F401,E402  (re-executes with the workspace's .venv if needed)
 
 import argparse
-import faulthandler
 import os
-import signal
 import sys
 from pathlib import Path
 
@@ -29,13 +27,6 @@ from ehm.runner import run_scenario_file  # noqa: E402
 
 
 def main(argv=None) -> int:
-    # `kill -USR1 <pid>` prints every thread's stack to stderr (a run that does not end: where it waits)
-    faulthandler.register(signal.SIGUSR1, all_threads=True)
-    # SIGINT stops the run cleanly however run.py was started: a command put in the background by a
-    # non-interactive shell (`cmd &` in a script, as a CI job may run the suite) inherits SIGINT *ignored*
-    # (POSIX), and Python then keeps it ignored — a `kill -INT` (what the tests and supervisors send for a
-    # Ctrl-C) did nothing and the run went on to its end (seen: the Ctrl-C lifecycle test, 60 s timeout)
-    signal.signal(signal.SIGINT, signal.default_int_handler)
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("scenario", help="scenario YAML (e.g. config/scenarios/case1_constrained.yaml)")
     ap.add_argument("--out", help="output directory (default bags/<scenario name>)")
