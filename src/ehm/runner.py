@@ -42,7 +42,7 @@ from ehm.config import REPO_ROOT
 from ehm.nodes import PROGRESS_PREFIX, SUPERVISOR_ENV  # noqa: F401 (PROGRESS_PREFIX: public here too)
 from ehm.rosparams import params_file
 from ehm.sim.scenario import expand_variants, load_scenario_mapping, resolve_scenario, scenario_from_mapping
-from ehm.nodes.topics import TOOL_READS
+from ehm.nodes.topics import tool_reads
 from ehm.sim.schedule import wait_for_conditions  # noqa: F401 (derived from the schedule; public here too)
 
 NODES = ("recorder", "command", "planner", "controller", "actuation")
@@ -176,9 +176,7 @@ class GraphRun:
         self.name = name
         #: tool processes started beside the graph that read its topics (keys of TOOL_READS, e.g. the live
         #: view's "live_bridge"): their reads are counted in the start conditions like the description node's
-        unknown = sorted(set(observers) - set(TOOL_READS))
-        if unknown:
-            raise ValueError(f"observers: unknown tool(s) {unknown}; known: {sorted(TOOL_READS)}")
+        tool_reads(observers)   # ValueError for an unknown tool
         self.observers = tuple(observers)
         from ehm.sim.schedule import DEFAULT_NAMESPACE, check_namespace
 
@@ -220,8 +218,7 @@ class GraphRun:
 
     def _tool_reads(self) -> list[str]:
         """Ports read outside the schedule: by the description node (if started) and the observers."""
-        tools = (TOOL_NODES if self.description else ()) + self.observers
-        return [p for t in tools for p in TOOL_READS[t]]
+        return tool_reads((TOOL_NODES if self.description else ()) + self.observers)
 
     def _write_params(self) -> dict[str, Path]:
         pdir = self.out / "params"

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping, Optional
 
 from ehm.nodes.common import make_executor, parameter_overrides
-from ehm.nodes.topics import TOOL_READS
+from ehm.nodes.topics import TOOL_READS, tool_reads
 from ehm.sim.schedule import realtime_wait_for_conditions, wait_for_conditions
 from ehm.sim.scenario import resolve_scenario, scenario_from_mapping
 
@@ -60,7 +60,7 @@ def build_graph(mapping: Mapping[str, Any], record: Optional[Path] = None, conte
     sc = scenario_from_mapping(mapping)
     for name, cls in classes.items():
         opts = {**common, **extra.get(name, {})}
-        tools = [p for t in (*classes, *observers) if t in TOOL_READS for p in TOOL_READS[t]]
+        tools = tool_reads([t for t in classes if t in TOOL_READS] + list(observers))
         if sc.mode == "sim":   # the actuation node starts on them; the others match them first
             opts.setdefault("wait_for", wait_for_conditions(record is not None, sc, tools))
         elif name == "actuation":

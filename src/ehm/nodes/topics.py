@@ -39,6 +39,15 @@ TOOL_READS = {
     "live_bridge": tuple(k for k, t in TOPICS.items() if t in TOPIC_TYPES and k != "clock")
     + ("planner_rate_states", "state_batches"),
 }
+
+def tool_reads(tools) -> list[str]:
+    """The schedule's ports read by ``tools`` (keys of TOOL_READS), in order; ValueError for an unknown tool."""
+    unknown = sorted(set(tools) - set(TOOL_READS))
+    if unknown:
+        raise ValueError(f"observers: unknown tool(s) {unknown}; known: {sorted(TOOL_READS)}")
+    return [p for t in tools for p in TOOL_READS[t]]
+
+
 #: ROS type of the state extensions (not recorded; read by tool nodes)
 EXTENSION_TYPES = {TOPICS["planner_rate_states"]: "sensor_msgs/msg/JointState",
                    TOPICS["state_batches"]: "ehm_msgs/msg/CylinderStateBatch"}
