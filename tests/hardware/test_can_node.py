@@ -41,9 +41,11 @@ U = 0.1
 #: leaves this one Python thread time for the bridge's own 1 kHz updates and the bus monitor
 COMMAND_PERIOD = 0.01
 #: The bus monitor reads the bus every this [s]: a frame's time on the monitor is up to this late. The
-#: harness's other work (taking the node's messages) runs at this period too, not
-#: every bridge period: this process hosts the bridge under SCHED_FIFO, and beyond ~90 % of a CPU the kernel's
-#: fair-server reservation preempts it for up to 50 ms each second — past the ECU's 40 ms heartbeat timeout
+#: harness's other work (taking the node's messages) runs at this period too, not every bridge period.
+#: This process hosts the bridge under SCHED_FIFO, and the kernel gives real-time tasks at most
+#: sched_rt_runtime_us = 950 000 µs of each 1 s per CPU (RT throttling; "sched: RT throttling activated" in
+#: dmesg here): a process busy ~95 % of a CPU is then held for up to 50 ms each second — past the ECU's
+#: 40 ms heartbeat timeout. The harness keeps this process at ~80 % (measured: 0.95 before, 0.80 after)
 MONITOR_PERIOD = 0.002
 #: The stand-in's executor (its command timer, service clients) is spun every this [s]: an rclpy
 #: spin_once costs ~0.25 ms here; the commands still come every COMMAND_PERIOD to EXECUTOR_PERIOD later
@@ -55,9 +57,8 @@ BRIDGE_FIFO = 40
 class BusMonitor:
     """A listening member of the loopback channel. ``poll`` only stores (monotonic receive time, raw frame);
     ``of(name)`` decodes that frame's entries when asked, once each: decoding every frame as it arrives
-    doubled the decoding this process does beside the bridge's own, and the extra CPU time pushed this
-    SCHED_FIFO process to ~95 % of a CPU, where the kernel's fair-server reservation preempts it for 50 ms
-    every second (past the ECU's 40 ms heartbeat timeout)."""
+    doubled the decoding this process does beside the bridge's own, and pushed this SCHED_FIFO process
+    towards the real-time throttling limit (see MONITOR_PERIOD)."""
 
     def __init__(self, channel, codec: FrameCodec):
         self.bus = LoopbackBus(channel)

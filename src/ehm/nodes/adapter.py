@@ -275,20 +275,20 @@ class MeasurementPublisher:
     last tick), read by the nodes that need every state but not at once (the arm's command node)."""
 
     def __init__(self, node: LayerNode, head_area, rod_area):
-        from ehm.nodes.convert import StateBatch
+        from ehm.nodes.convert import StateBatch, StateMessages
 
         self.node, self.head_area, self.rod_area = node, head_area, rod_area
         self.pubs = {p: node.publisher(p) for p in node.spec.outputs if node.lockstep or p != "state_batches"}
-        self.batch = StateBatch(node.names)
+        self.batch = StateBatch(node.names)       # copies the values it is given
+        self.messages = StateMessages(node.names, head_area, rod_area)
 
     def publish(self, k: int, ns: int, meas, tipping_moment: float = 0.0) -> None:
         from rosgraph_msgs.msg import Clock
 
-        from ehm.nodes.convert import hydraulics_msg, ns_to_time, state_msg
+        from ehm.nodes.convert import ns_to_time
 
         node = self.node
-        js = state_msg(ns, node.names, meas, self.head_area, self.rod_area)
-        hs = hydraulics_msg(ns, node.names, meas, tipping_moment)
+        js, hs = self.messages.fill(ns, meas, tipping_moment)
         if node.lockstep:
             self.pubs["cylinder_states"].publish(js)
             self.pubs["hydraulics"].publish(hs)
