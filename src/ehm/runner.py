@@ -112,6 +112,9 @@ def pinned_cpus(pin: bool) -> dict[str, set[int]]:
 
 #: Wait [s] for a node process to be reaped after its SIGKILL at the stop, before the runner goes on without it.
 KILL_WAIT = 10.0
+#: Wait [s] after asking node processes for their stacks (SIGUSR1) before going on (faulthandler writes them
+#: from a signal handler at once; this covers a loaded machine).
+STACK_DUMP_WAIT = 0.5
 
 
 def _child_setup(nice: int, cpus: set[int] | None):
@@ -388,6 +391,9 @@ class GraphRun:
             p = self.procs[node]
             while p.poll() is None and time.monotonic() < deadline:
                 time.sleep(0.02)
+        hung = [n for n in nodes if self.procs[n].poll() is None]
+        if hung:
+            self.dump_stacks(hung)
         for node in nodes:
             p = self.procs[node]
             if p.poll() is None:
@@ -401,6 +407,23 @@ class GraphRun:
                 except subprocess.TimeoutExpired:   # not reaped (a process in the kernel): say so, go on
                     print(f"[run] warning: node '{node}' (pid {p.pid}) still there {KILL_WAIT} s after SIGKILL",
                           file=sys.stderr, flush=True)
+
+    def dump_stacks(self, nodes) -> None:
+        """SIGUSR1 to the processes of ``nodes`` that still run: each writes every thread's stack to its
+        log (faulthandler, ehm.nodes.process), which says where a node that did not go on waits; then a
+        moment for the writes."""
+        asked = []
+        for node in nodes:
+            p = self.procs.get(node)
+            if p is not None and p.poll() is None:
+                try:
+                    os.kill(p.pid, signal.SIGUSR1)
+                    asked.append(node)
+                except ProcessLookupError:
+                    pass
+        if asked:
+            time.sleep(STACK_DUMP_WAIT)
+            print(f"[run] stacks of {asked} written to their logs", file=sys.stderr, flush=True)
 
     def run(self, timeout: float | None = None, show_progress: bool = True, drain: float = 1.0,
             hook=None) -> RunResult:
@@ -440,6 +463,7 @@ class GraphRun:
                     hook(self, self.progress())
                 if timeout is not None and now - t0 > timeout:
                     print(f"\n[run] timeout after {timeout:.0f} s", file=sys.stderr)
+                    self.dump_stacks([n for n in self.procs if n != "lifecycle"])
                     res.died.append("timeout")
                     break
                 tty = sys.stdout.isatty()

@@ -43,7 +43,11 @@ def test_sigkill_each_node(tmp_path, victim):
     assert rd.t[-1] >= killed["t"] - 1.0                 # the bag keeps everything up to the kill
     if victim == "actuation":
         return                                           # no more time: nothing else to check
-    assert rd.t[-1] == pytest.approx(DURATION)           # the others kept running to the end
+    # the others kept running to the end (if not: the node logs, with the stacks the runner asked the
+    # nodes for at its timeout, say where they waited)
+    assert rd.t[-1] == pytest.approx(DURATION), "\n".join(
+        f"--- {n}.log\n" + (tmp_path / "run" / "logs" / f"{n}.log").read_text(errors="replace")[-4000:]
+        for n in ("actuation", "planner", "command") if (tmp_path / "run" / "logs" / f"{n}.log").exists())
     # the victim's last message in the bag is when it died (the progress line only bounds it from below)
     t_dead = {"command": rd.t_cmd[-1], "planner": rd.t_plan[-1], "controller": rd.t_ctrl[-1]}[victim]
     assert t_dead >= killed["t"] - 0.6 and t_dead < DURATION - 0.3
@@ -64,3 +68,24 @@ def test_sigkill_each_node(tmp_path, victim):
         # (controller killed: the actuation applies neutral from the first tick without a command)
         # the rod stops within 50 ms of sim time after the valves close and stays stopped
         assert np.max(np.abs(rd.v[rd.t > t_dead + 0.05 + 0.05, 0])) < 2e-3
+
+
+def test_nodes_write_their_stacks_when_the_runner_asks(tmp_path):
+    """What the runner does before it kills a node that hung, or at its timeout (GraphRun.dump_stacks):
+    every node process asked writes all its threads' stacks to its log (faulthandler on SIGUSR1) and goes
+    on; the run completes."""
+    mapping = deep_merge(load_scenario_mapping(ROOT / "config/scenarios/case1_constrained.yaml"), {"duration": 1.0})
+    g = GraphRun("stacks", mapping, tmp_path / "run", record=False, executor="events", description=False)
+    asked = {}
+
+    def hook(run, t):
+        if not asked and t >= 0.3:
+            run.dump_stacks(["planner", "controller"])
+            asked["t"] = t
+
+    res = g.run(timeout=120, show_progress=False, hook=hook)
+    assert asked and res.ok, res.died
+    for node in ("planner", "controller"):
+        log = (tmp_path / "run" / "logs" / f"{node}.log").read_text(errors="replace")
+        assert "most recent call first" in log and "ehm/nodes/process.py" in log, log[-2000:]
+    assert "most recent call first" not in (tmp_path / "run" / "logs" / "actuation.log").read_text(errors="replace")

@@ -3,6 +3,7 @@ supervisor watchdog (a node started by the runner exits when the runner is gone)
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -118,6 +119,9 @@ def run_node(factory, argv: list[str] | None = None, executor: str = "single") -
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
+    # `kill -USR1 <pid>`: every thread's stack on stderr (the node's log): where a node that does not go on
+    # waits (the runner asks for this before it kills a node that hung)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     node = None
     code = 0
     supervisor = _supervisor_pid()
