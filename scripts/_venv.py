@@ -15,7 +15,6 @@ where it waits).
 
 from __future__ import annotations
 
-import faulthandler
 import os
 import signal
 import sys
@@ -33,7 +32,9 @@ ROS_DEFAULTS = {"ROS_DOMAIN_ID": "42", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHO
 def signals() -> None:
     """SIGINT → KeyboardInterrupt (also when inherited ignored); SIGUSR1 → every thread's stack on stderr."""
     signal.signal(signal.SIGINT, signal.default_int_handler)
-    faulthandler.register(signal.SIGUSR1, all_threads=True)
+    from ehm.stacks import dump_stacks_on_signal
+
+    dump_stacks_on_signal()
 
 
 def ensure() -> None:

@@ -179,7 +179,10 @@ class GraphRun:
         self.name = name
         #: tool processes started beside the graph that read its topics (keys of TOOL_READS, e.g. the live
         #: view's "live_bridge"): their reads are counted in the start conditions like the description node's
-        tool_reads(observers)   # ValueError for an unknown tool
+        try:
+            tool_reads(observers)
+        except ValueError as exc:
+            raise ValueError(f"observers: {exc}") from None
         self.observers = tuple(observers)
         from ehm.sim.schedule import DEFAULT_NAMESPACE, check_namespace
 
@@ -463,7 +466,7 @@ class GraphRun:
                     hook(self, self.progress())
                 if timeout is not None and now - t0 > timeout:
                     print(f"\n[run] timeout after {timeout:.0f} s", file=sys.stderr)
-                    self.dump_stacks([n for n in self.procs if n != "lifecycle"])
+                    self.dump_stacks(list(self.procs))
                     res.died.append("timeout")
                     break
                 tty = sys.stdout.isatty()

@@ -72,15 +72,15 @@ def test_sigkill_each_node(tmp_path, victim):
 
 def test_nodes_write_their_stacks_when_the_runner_asks(tmp_path):
     """What the runner does before it kills a node that hung, or at its timeout (GraphRun.dump_stacks):
-    every node process asked writes all its threads' stacks to its log (faulthandler on SIGUSR1) and goes
-    on; the run completes."""
+    every node process asked, and the lifecycle manager, writes all its threads' stacks to its log
+    (faulthandler on SIGUSR1) and goes on; the run completes."""
     mapping = deep_merge(load_scenario_mapping(ROOT / "config/scenarios/case1_constrained.yaml"), {"duration": 1.0})
     g = GraphRun("stacks", mapping, tmp_path / "run", record=False, executor="events", description=False)
     asked = {}
 
     def hook(run, t):
         if not asked and t >= 0.3:
-            run.dump_stacks(["planner", "controller"])
+            run.dump_stacks(["planner", "controller", "lifecycle"])
             asked["t"] = t
 
     res = g.run(timeout=120, show_progress=False, hook=hook)
@@ -88,4 +88,6 @@ def test_nodes_write_their_stacks_when_the_runner_asks(tmp_path):
     for node in ("planner", "controller"):
         log = (tmp_path / "run" / "logs" / f"{node}.log").read_text(errors="replace")
         assert "most recent call first" in log and "ehm/nodes/process.py" in log, log[-2000:]
+    log = (tmp_path / "run" / "logs" / "lifecycle.log").read_text(errors="replace")   # the manager goes on too
+    assert "most recent call first" in log and "lifecycle_manager.py" in log, log[-2000:]
     assert "most recent call first" not in (tmp_path / "run" / "logs" / "actuation.log").read_text(errors="replace")

@@ -124,9 +124,13 @@ def test_ecu_process_moves_the_plant_and_sensors_decode(ecu_process, tmp_path):
     assert 1.0e5 < m.head_pressure[0] < 1.0e7 and np.isfinite(m.rod_pressure[0])
     assert m.supply_pressure == pytest.approx(1e7, abs=600)
     assert res["live_share"] > 0
+    proc.send_signal(signal.SIGUSR1)    # the runner's request for its stacks (ehm.stacks): written, goes on
+    time.sleep(0.3)
+    assert proc.poll() is None
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err
+    assert "most recent call first" in err and "ehm/hardware/ecu.py" in err, err[-2000:]
     assert '"rx_errors": 0' in out and (tmp_path / "stats.json").exists()
 
 

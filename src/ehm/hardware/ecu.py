@@ -399,6 +399,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     from ehm.config import ConfigError, load_yaml
     from ehm.hardware.link import open_bus
+    from ehm.stacks import dump_stacks_on_signal
     from ehm.sim.scenario import deep_merge, resolve_path
 
     args = _parser().parse_args(argv)
@@ -429,6 +430,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
+    dump_stacks_on_signal()
     try:
         ecu = build_ecu(scenario, bus, faults, overrides)
         if args.log:

@@ -164,6 +164,7 @@ def main(argv=None) -> int:
     import rclpy
 
     from ehm.nodes.process import _alive, _supervisor_pid, make_executor
+    from ehm.stacks import dump_stacks_on_signal
 
     argv = list(sys.argv if argv is None else argv)
     ros_args = rclpy.utilities.remove_ros_args(argv)[1:]
@@ -178,6 +179,7 @@ def main(argv=None) -> int:
     def _stop(*_):
         stopping["flag"] = True
 
+    dump_stacks_on_signal()
     supervisor = _supervisor_pid()
 
     def stop() -> bool:

@@ -3,7 +3,6 @@ supervisor watchdog (a node started by the runner exits when the runner is gone)
 
 from __future__ import annotations
 
-import faulthandler
 import os
 import signal
 import sys
@@ -13,6 +12,7 @@ import rclpy
 
 from ehm.config import ConfigError
 from ehm.nodes import SUPERVISOR_ENV
+from ehm.stacks import dump_stacks_on_signal
 
 
 def make_executor(kind: str = "single", context=None):
@@ -121,7 +121,7 @@ def run_node(factory, argv: list[str] | None = None, executor: str = "single") -
     signal.signal(signal.SIGINT, _stop)
     # `kill -USR1 <pid>`: every thread's stack on stderr (the node's log): where a node that does not go on
     # waits (the runner asks for this before it kills a node that hung)
-    faulthandler.register(signal.SIGUSR1, all_threads=True)
+    dump_stacks_on_signal()
     node = None
     code = 0
     supervisor = _supervisor_pid()
