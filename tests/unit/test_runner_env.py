@@ -65,5 +65,5 @@ def test_the_live_bridge_beside_a_graph_is_counted_in_its_start_conditions(tmp_p
         assert int(live[topic]) == int(base.get(topic, 0)) + (topic in read), topic
     from ehm.runner import GraphRun
 
-    with pytest.raises(ValueError, match="unknown tool"):
+    with pytest.raises(ValueError, match="observers: unknown tool node"):
         GraphRun("x", {}, tmp_path / "x", observers=("foxglove",))

@@ -40,11 +40,12 @@ TOOL_READS = {
     + ("planner_rate_states", "state_batches"),
 }
 
+
 def tool_reads(tools) -> list[str]:
     """The schedule's ports read by ``tools`` (keys of TOOL_READS), in order; ValueError for an unknown tool."""
     unknown = sorted(set(tools) - set(TOOL_READS))
     if unknown:
-        raise ValueError(f"observers: unknown tool(s) {unknown}; known: {sorted(TOOL_READS)}")
+        raise ValueError(f"unknown tool node(s) {unknown}; known: {sorted(TOOL_READS)}")
     return [p for t in tools for p in TOOL_READS[t]]
 
 
