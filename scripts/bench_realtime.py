@@ -16,6 +16,8 @@ Per run (ehm.realtime.periods defines the terms; the first 0.1 s, the controller
   lines, periods stepped without any command, periods skipped (more than 5 behind);
 - tracking RMS(x − x_p) [mm] per cylinder, and its ratio to the lockstep run (the offline loop, which the
   lockstep graph reproduces bit for bit).
+- CPU % of the actuation, controller, planner, command and recorder processes (user + system time from
+  /proc over the run from sim time 1 s; 100 = one CPU): where the 1 kHz chain's time goes.
 
 Variants: ``rt`` = the default real-time path (separate processes, real-time profile on: SCHED_FIFO,
 mlockall, gc freeze, pinning where permitted); ``rt-plain`` = the same without the profile. Without the
@@ -53,6 +55,47 @@ VARIANTS = {"rt": {"rt_profile": True}, "rt-plain": {"rt_profile": False}}
 SKIP_START = 0.1
 #: |ẋ_p| above which the plan counts as moving [m/s].
 MOVING = 1e-3
+#: Processes whose CPU share is reported (the 1 kHz chain first), and the sim time [s] from which it counts
+#: (after every node's set-up).
+CPU_NODES = ("actuation", "controller", "planner", "command", "recorder")
+CPU_FROM = 1.0
+
+
+def cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time [s] of process ``pid`` so far (/proc/<pid>/stat), None if it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class CpuShare:
+    """Runner hook: each node process's CPU share [CPUs] between sim time CPU_FROM and the last poll."""
+
+    def __init__(self):
+        self.first = None
+        self.last = None
+
+    def sample(self, run):
+        return time.monotonic(), {n: cpu_seconds(p.pid) for n, p in run.procs.items() if n in CPU_NODES}
+
+    def __call__(self, run, sim_time):
+        if sim_time is None or sim_time < CPU_FROM:
+            return
+        snap = self.sample(run)
+        if self.first is None:
+            self.first = snap
+        else:
+            self.last = snap
+
+    def shares(self) -> dict:
+        if self.first is None or self.last is None or self.last[0] <= self.first[0]:
+            return {}
+        dt = self.last[0] - self.first[0]
+        (_, a), (_, b) = self.first, self.last
+        return {n: (b[n] - a[n]) / dt for n in CPU_NODES
+                if a.get(n) is not None and b.get(n) is not None}
 
 
 def mapping_of(case: str, duration: float, mode: str) -> dict:
@@ -89,7 +132,8 @@ def realtime_run(case: str, variant: str, duration: float, out: Path, domain: in
     g = GraphRun(f"{case}-{variant}", mapping, out, record=True, executor="events", domain_id=domain,
                  **VARIANTS[variant])
     t0 = time.monotonic()
-    res = g.run(timeout=duration * 3 + 120, show_progress=False)
+    cpu = CpuShare()
+    res = g.run(timeout=duration * 3 + 120, show_progress=False, hook=cpu)
     if not res.ok:
         return {"error": f"run failed: {res.died}"}
     stats = load_stats(out / "periods.npz", skip_first=int(SKIP_START * mapping["rates"]["control"]))
@@ -98,7 +142,11 @@ def realtime_run(case: str, variant: str, duration: float, out: Path, domain: in
     stale_lines = sum(line.count("plan stale") for f in (out / "logs").glob("*.log")
                       for line in f.read_text(errors="replace").splitlines())
     return {"stats": stats, "neutral_moving": moving, "neutral": after, "stale_lines": stale_lines,
-            "rms": rms_mm(rd), "wall": time.monotonic() - t0}
+            "rms": rms_mm(rd), "wall": time.monotonic() - t0, "cpu": cpu.shares()}
+
+
+def cpu_text(shares: dict) -> str:
+    return "/".join(f"{100 * shares[n]:.0f}" if n in shares else "-" for n in CPU_NODES)
 
 
 def main(argv=None) -> int:
@@ -117,7 +165,8 @@ def main(argv=None) -> int:
           flush=True)
     head = (f"{'case':6} {'variant':11} | {'fresh+on time %':>15} | {'lateness p50/p99/p99.9/max ms':>30} | "
             f"{'state->cmd p50/p99/p99.9 ms':>28} | {'neutral moving/all':>18} {'stale log':>9} "
-            f"{'no cmd':>6} {'skip':>5} | {'RMS mm RT':>20} {'lockstep':>20} {'RT/LS':>6}")
+            f"{'no cmd':>6} {'skip':>5} | {'RMS mm RT':>20} {'lockstep':>20} {'RT/LS':>6} | "
+            f"{'CPU % act/ctl/plan/cmd/rec':>27}")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(a.keep) if a.keep else Path(tmp)
@@ -136,7 +185,8 @@ def main(argv=None) -> int:
                 fmt = lambda v: "/".join(f"{x:.3g}" for x in v)  # noqa: E731
                 rows.append(f"{case:6} {variant:11} | {100 * s.fresh_on_time:15.2f} | {lat:>30} | {lag:>28} | "
                             f"{r['neutral_moving']:>8}/{r['neutral']:<9} {r['stale_lines']:>9} {s.no_command:>6} "
-                            f"{s.skipped:>5} | {fmt(r['rms']):>20} {fmt(ls):>20} {ratio:6.2f}")
+                            f"{s.skipped:>5} | {fmt(r['rms']):>20} {fmt(ls):>20} {ratio:6.2f} | "
+                            f"{cpu_text(r['cpu']):>27}")
                 print(rows[-1], flush=True)
     load1 = os.getloadavg()
     print()
