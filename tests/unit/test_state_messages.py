@@ -1,12 +1,14 @@
-"""The reusable 1 kHz state messages (ehm.nodes.convert.StateMessages) carry exactly what the messages
-built anew do (state_msg, hydraulics_msg): the same field values for any measurement, on every call."""
+"""The reusable 1 kHz messages carry exactly what the messages built anew do: the states
+(ehm.nodes.convert.StateMessages against state_msg, hydraulics_msg) and the controller's outputs
+(ControllerMessages against valve_msg, controller_state_msg): the same field values on every call."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ehm.nodes.convert import StateMessages, hydraulics_msg, state_msg
-from ehm.signals import CylinderMeasurement
+from ehm.nodes.convert import (ControllerMessages, StateMessages, controller_state_msg, hydraulics_msg, state_msg,
+                               valve_msg)
+from ehm.signals import ControlOutput, CylinderMeasurement, Reference
 
 NAMES = ("boom", "bucket")
 HEAD = np.array([1.8e-2, 1.1e-2])      # [m²]
@@ -43,3 +45,24 @@ def test_a_changed_measurement_changes_every_field():
     js, hs = msgs.fill(2, b)
     assert js != js_a and list(js.position) == b.position.tolist() and hs.pump_flow == b.pump_flow
     assert hs.header.stamp.nanosec == 2
+
+
+def control_output(rng, mode="spool") -> tuple[Reference, ControlOutput]:
+    ref = Reference(rng.uniform(0, 1, 2), rng.normal(0, 0.1, 2), rng.normal(0, 1, 2))
+    out = ControlOutput(command=rng.uniform(-1, 1, 2), mode=mode, saturated=rng.uniform(0, 1, 2) > 0.5,
+                        position_error=rng.normal(0, 1e-3, 2), velocity_error=rng.normal(0, 1e-2, 2),
+                        parameter_names=("theta1", "theta4"), parameter_estimates=rng.normal(0, 1, (2, 2)),
+                        load_force_estimate=rng.normal(0, 1e3, 2))
+    return ref, out
+
+
+def test_controller_messages_equal_the_built_ones_on_every_call():
+    rng = np.random.default_rng(9)
+    msgs = ControllerMessages("arc", NAMES)
+    for ns, mode, truth in ((0, "spool", None), (1_000_000, "flow", [1.0, 2.0, 3.0, 4.0]), (7_000_000_001, "spool", None)):
+        ref, out = control_output(rng, mode)
+        valve, state = msgs.valve_command(ns, out), msgs.controller_state(ns, ref, out, truth)
+        assert valve == valve_msg(ns, NAMES, out.command, mode)
+        assert state == controller_state_msg(ns, "arc", NAMES, ref, out, truth)
+        assert valve is msgs.valve and state is msgs.state
+    assert list(state.parameter_true) == [] and state.header.stamp.sec == 7      # the last call's, not stale

@@ -44,9 +44,10 @@ def _vec(values, n: int, what: str):
         raise ValueError(f"{what} not numeric") from None
     if a.size != n:
         raise ValueError(f"{what} has {a.size} entries, expected {n}")
-    if not np.all(np.isfinite(a)):
+    out = a.tolist()
+    if not all(map(math.isfinite, out)):   # a few values at 1 kHz: cheaper than np.isfinite's call
         raise ValueError(f"{what} not finite")
-    return a.tolist()
+    return out
 
 
 def read_reference(ref: Reference, n: int):

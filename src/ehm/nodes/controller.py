@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import sys
 
-from ehm.nodes.convert import controller_state_msg, measurement_from_msgs, planned_from_msg, valve_msg
+from ehm.nodes.convert import ControllerMessages, measurement_from_msgs, planned_from_msg
 from ehm.nodes.managed import ManagedLayerNode
 from ehm.nodes.process import run_node
 from ehm.nodes.wallclock import ControllerWallClock
@@ -46,6 +46,7 @@ class ControllerNode(ControllerWallClock, ManagedLayerNode):
         self.dt = self.setup.period_ns / 1e9
         self.pub_cmd = self.publisher("valve_commands")
         self.pub_state = self.publisher("controller_state")
+        self._messages = ControllerMessages(self.kind, self.names)
         self.subscribe_input("state", on_value=self._realtime_tick)
         if self.reads_hydraulics:
             self.subscribe_input("hyd", on_value=self._realtime_hyd)
@@ -88,6 +89,7 @@ class ControllerNode(ControllerWallClock, ManagedLayerNode):
         except ValueError as exc:
             error = str(exc)
         step = self.layer.step(t, meas, self.dt, self.estop, self.options.input_timeout, error)
+        self.pub_cmd.publish(self._messages.valve_command(ns, step.output))   # first: the actuation waits for it
         self.tally.add(step)
         if step.neutral == "invalid feedback":
             self._log_invalid(lambda: f"invalid feedback: {step.detail}: valves neutral")
@@ -95,9 +97,7 @@ class ControllerNode(ControllerWallClock, ManagedLayerNode):
             self._log_no_plan(lambda: f"{step.detail}: valves neutral")
         elif step.neutral == "plan stale":
             self._log_stale(lambda: f"{step.detail}: valves neutral")
-        self.pub_cmd.publish(valve_msg(ns, self.names, step.output.command, step.output.mode))
-        self.pub_state.publish(controller_state_msg(ns, self.kind, self.names, step.reference, step.output,
-                                                    self.truth.at(t)))
+        self.pub_state.publish(self._messages.controller_state(ns, step.reference, step.output, self.truth.at(t)))
 
 
 

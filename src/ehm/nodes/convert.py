@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import array
 import math
 from typing import Sequence
 
@@ -31,13 +32,14 @@ def header(ns: int, frame_id: str = "base_link") -> Header:
 
 # --- signals <-> messages -------------------------------------------------------------------------------
 def finite_array(values: Sequence[float], n: int, what: str) -> np.ndarray:
-    """Array of length ``n`` with finite values, else ValueError naming ``what``."""
-    a = np.asarray(list(values), dtype=float)
-    if a.size != n:
+    """Array of length ``n`` with finite values, else ValueError naming ``what``. At the 1 kHz rate on
+    messages' fields (array.array of a few values), so checked without numpy's per-call overhead."""
+    if not isinstance(values, (array.array, list, tuple, np.ndarray)):
+        values = list(values)
+    a = np.array(values, dtype=float)
+    if a.ndim != 1 or a.size != n:
         raise ValueError(f"{what}: expected {n} values, got {a.size}")
-    # a finite sum proves every entry finite (cheaper than np.all(np.isfinite) on a few values); an
-    # overflowing sum of finite values falls through to the exact test
-    if not math.isfinite(float(a.sum())) and not np.all(np.isfinite(a)):
+    if not all(map(math.isfinite, values if isinstance(values, array.array) else a.tolist())):
         raise ValueError(f"{what}: non-finite value in {a.tolist()}")
     return a
 
@@ -72,18 +74,36 @@ def measurement_msgs(ns: int, names: Sequence[str], meas: CylinderMeasurement, h
 def state_msg(ns: int, names: Sequence[str], meas: CylinderMeasurement, head_area, rod_area):
     """/ehm/cylinder_states JointState of a measurement: x [m], ẋ [m/s], effort = P_head*A_head -
     P_rod*A_rod [N] (areas [m²])."""
-    force = meas.head_pressure * np.asarray(head_area) - meas.rod_pressure * np.asarray(rod_area)
-    return joint_state_msg(ns, names, meas.position, meas.velocity, force)
+    js = JointState(header=header(ns), name=list(names))
+    _fill_state(js, meas, np.asarray(head_area, dtype=float), np.asarray(rod_area, dtype=float))
+    return js
 
 
 def hydraulics_msg(ns: int, names: Sequence[str], meas: CylinderMeasurement, tipping_moment: float = 0.0):
     """/ehm/hydraulics HydraulicState of a measurement (pressures [Pa], flows [m³/s], tipping moment [N·m])."""
-    return HydraulicState(header=header(ns), name=list(names),
-                        head_pressure=meas.head_pressure.tolist(), rod_pressure=meas.rod_pressure.tolist(),
-                        head_flow=meas.head_flow.tolist(), rod_flow=meas.rod_flow.tolist(),
-                        supply_pressure=float(meas.supply_pressure), pump_flow=float(meas.pump_flow),
-                        load_sensing_pressure=float(meas.load_sensing_pressure),
-                        tipping_moment=float(tipping_moment), tank_pressure=float(meas.tank_pressure))
+    hs = HydraulicState(header=header(ns), name=list(names))
+    _fill_hydraulics(hs, meas, tipping_moment)
+    return hs
+
+
+def _fill_state(js, meas: CylinderMeasurement, head_area: np.ndarray, rod_area: np.ndarray) -> None:
+    """The one definition of a JointState's fields for a measurement (state_msg and StateMessages)."""
+    js.position = meas.position.tolist()
+    js.velocity = meas.velocity.tolist()
+    js.effort = (meas.head_pressure * head_area - meas.rod_pressure * rod_area).tolist()
+
+
+def _fill_hydraulics(hs, meas: CylinderMeasurement, tipping_moment: float) -> None:
+    """The one definition of a HydraulicState's fields for a measurement (hydraulics_msg and StateMessages)."""
+    hs.head_pressure = meas.head_pressure.tolist()
+    hs.rod_pressure = meas.rod_pressure.tolist()
+    hs.head_flow = meas.head_flow.tolist()
+    hs.rod_flow = meas.rod_flow.tolist()
+    hs.supply_pressure = float(meas.supply_pressure)
+    hs.pump_flow = float(meas.pump_flow)
+    hs.load_sensing_pressure = float(meas.load_sensing_pressure)
+    hs.tipping_moment = float(tipping_moment)
+    hs.tank_pressure = float(meas.tank_pressure)
 
 
 class StateMessages:
@@ -100,22 +120,11 @@ class StateMessages:
 
     def fill(self, ns: int, meas: CylinderMeasurement, tipping_moment: float = 0.0):
         """The two messages for ``meas`` at ``ns`` [ns] (the same objects on every call)."""
-        sec, nanosec = divmod(int(ns), NS_PER_S)
         js, hs = self.joint_state, self.hydraulics
-        for stamp in (js.header.stamp, hs.header.stamp):
-            stamp.sec, stamp.nanosec = sec, nanosec
-        js.position = meas.position.tolist()
-        js.velocity = meas.velocity.tolist()
-        js.effort = (meas.head_pressure * self.head_area - meas.rod_pressure * self.rod_area).tolist()
-        hs.head_pressure = meas.head_pressure.tolist()
-        hs.rod_pressure = meas.rod_pressure.tolist()
-        hs.head_flow = meas.head_flow.tolist()
-        hs.rod_flow = meas.rod_flow.tolist()
-        hs.supply_pressure = float(meas.supply_pressure)
-        hs.pump_flow = float(meas.pump_flow)
-        hs.load_sensing_pressure = float(meas.load_sensing_pressure)
-        hs.tipping_moment = float(tipping_moment)
-        hs.tank_pressure = float(meas.tank_pressure)
+        _stamp(js.header, ns)
+        _stamp(hs.header, ns)
+        _fill_state(js, meas, self.head_area, self.rod_area)
+        _fill_hydraulics(hs, meas, tipping_moment)
         return js, hs
 
 
@@ -123,21 +132,32 @@ def measurement_from_msgs(names: Sequence[str], js, hs, tank_pressure: float = 0
     """CylinderMeasurement from a JointState and a HydraulicState (validated; ValueError if bad). The tank
     pressure [Pa] is the HydraulicState's; ``tank_pressure`` only where there is none (``hs`` None)."""
     n = len(names)
-    idx = reorder(js.name, names, "cylinder_states")
-    pos = finite_array(js.position, n, "cylinder_states.position")[idx]
-    vel = finite_array(js.velocity, n, "cylinder_states.velocity")[idx]
+    order = _order(js.name, names, "cylinder_states")
+    pos = _ordered(finite_array(js.position, n, "cylinder_states.position"), order)
+    vel = _ordered(finite_array(js.velocity, n, "cylinder_states.velocity"), order)
     if hs is None:
         nan = np.full(n, np.nan)
         return CylinderMeasurement(pos, vel, nan, nan, tank_pressure=tank_pressure)
-    hidx = reorder(hs.name, names, "hydraulics")
+    order = _order(hs.name, names, "hydraulics")
     return CylinderMeasurement(
         position=pos, velocity=vel,
-        head_pressure=finite_array(hs.head_pressure, n, "hydraulics.head_pressure")[hidx],
-        rod_pressure=finite_array(hs.rod_pressure, n, "hydraulics.rod_pressure")[hidx],
-        head_flow=np.asarray(hs.head_flow, dtype=float)[hidx] if len(hs.head_flow) == n else np.zeros(n),
-        rod_flow=np.asarray(hs.rod_flow, dtype=float)[hidx] if len(hs.rod_flow) == n else np.zeros(n),
+        head_pressure=_ordered(finite_array(hs.head_pressure, n, "hydraulics.head_pressure"), order),
+        rod_pressure=_ordered(finite_array(hs.rod_pressure, n, "hydraulics.rod_pressure"), order),
+        head_flow=_ordered(np.array(hs.head_flow, dtype=float), order) if len(hs.head_flow) == n else np.zeros(n),
+        rod_flow=_ordered(np.array(hs.rod_flow, dtype=float), order) if len(hs.rod_flow) == n else np.zeros(n),
         supply_pressure=float(hs.supply_pressure), tank_pressure=float(hs.tank_pressure),
         pump_flow=float(hs.pump_flow), load_sensing_pressure=float(hs.load_sensing_pressure))
+
+
+def _order(names_msg: Sequence[str], names: Sequence[str], what: str) -> list[int] | None:
+    """:func:`reorder`, or None where the message has exactly ``names`` in their order (the usual case)."""
+    if len(names_msg) == len(names) and all(a == b for a, b in zip(names_msg, names)):
+        return None   # our names are unique (configuration), so equal lists have no duplicates
+    return reorder(names_msg, names, what)
+
+
+def _ordered(a: np.ndarray, order: list[int] | None) -> np.ndarray:
+    return a if order is None else a[order]
 
 
 class StateBatch:
@@ -205,23 +225,61 @@ def planned_from_msg(names: Sequence[str], msg) -> PlannedSample:
 
 
 def valve_msg(ns: int, names: Sequence[str], command, mode: str):
-    return ValveCommand(header=header(ns), name=list(names), command=[float(c) for c in command], mode=mode)
+    msg = ValveCommand(header=header(ns), name=list(names))
+    _fill_valve(msg, command, mode)
+    return msg
 
 
 def controller_state_msg(ns: int, kind: str, names: Sequence[str], ref, out: ControlOutput, parameter_true=None):
-    est = np.asarray(out.parameter_estimates, dtype=float).reshape(-1)
-    true = [] if parameter_true is None else np.asarray(parameter_true, dtype=float).reshape(-1).tolist()
-    load = np.asarray(out.load_force_estimate, dtype=float).reshape(-1)
-    return ControllerState(
-        header=header(ns), controller=kind, name=list(names),
-        reference_position=np.asarray(ref.position, dtype=float).tolist(),
-        reference_velocity=np.asarray(ref.velocity, dtype=float).tolist(),
-        position_error=np.asarray(out.position_error, dtype=float).tolist(),
-        velocity_error=np.asarray(out.velocity_error, dtype=float).tolist(),
-        command=np.asarray(out.command, dtype=float).tolist(),
-        saturated=[bool(s) for s in np.asarray(out.saturated).reshape(-1)],
-        parameter_names=list(out.parameter_names), parameter_estimates=est.tolist(),
-        load_force_estimate=load.tolist(), parameter_true=true)
+    msg = ControllerState(header=header(ns), controller=kind, name=list(names))
+    _fill_controller_state(msg, ref, out, parameter_true)
+    return msg
+
+
+def _fill_valve(msg, command, mode: str) -> None:
+    """The one definition of a ValveCommand's fields (valve_msg and ControllerMessages)."""
+    msg.command = np.asarray(command, dtype=float).reshape(-1).tolist()
+    msg.mode = mode
+
+
+def _fill_controller_state(msg, ref, out: ControlOutput, parameter_true) -> None:
+    """The one definition of a ControllerState's fields (controller_state_msg and ControllerMessages)."""
+    msg.reference_position = np.asarray(ref.position, dtype=float).tolist()
+    msg.reference_velocity = np.asarray(ref.velocity, dtype=float).tolist()
+    msg.position_error = np.asarray(out.position_error, dtype=float).tolist()
+    msg.velocity_error = np.asarray(out.velocity_error, dtype=float).tolist()
+    msg.command = np.asarray(out.command, dtype=float).tolist()
+    msg.saturated = [bool(s) for s in np.asarray(out.saturated).reshape(-1)]
+    msg.parameter_names = list(out.parameter_names)
+    msg.parameter_estimates = np.asarray(out.parameter_estimates, dtype=float).reshape(-1).tolist()
+    msg.load_force_estimate = np.asarray(out.load_force_estimate, dtype=float).reshape(-1).tolist()
+    msg.parameter_true = [] if parameter_true is None else np.asarray(parameter_true, dtype=float).reshape(-1).tolist()
+
+
+class ControllerMessages:
+    """The (ValveCommand, ControllerState) of :func:`valve_msg` and :func:`controller_state_msg` for the
+    controller's 1 kHz publishers, filled into two message objects made once (as :class:`StateMessages`;
+    only for messages handed to an rclpy publisher, which serialises them at ``publish``)."""
+
+    def __init__(self, kind: str, names: Sequence[str], frame_id: str = "base_link"):
+        self.valve = ValveCommand(header=Header(frame_id=frame_id), name=list(names))
+        self.state = ControllerState(header=Header(frame_id=frame_id), controller=kind, name=list(names))
+
+    def valve_command(self, ns: int, out: ControlOutput):
+        """The ValveCommand of the tick at ``ns`` [ns] (the same object on every call)."""
+        _stamp(self.valve.header, ns)
+        _fill_valve(self.valve, out.command, out.mode)
+        return self.valve
+
+    def controller_state(self, ns: int, ref, out: ControlOutput, parameter_true=None):
+        """The ControllerState of the tick at ``ns`` [ns] (the same object on every call)."""
+        _stamp(self.state.header, ns)
+        _fill_controller_state(self.state, ref, out, parameter_true)
+        return self.state
+
+
+def _stamp(h: Header, ns: int) -> None:
+    h.stamp.sec, h.stamp.nanosec = divmod(int(ns), NS_PER_S)
 
 
 def pose_msg(ns: int, x: float, z: float, pitch: float):
