@@ -3,7 +3,7 @@
 in real-time mode with the recorder on, with and without the real-time profile (config/realtime.yaml),
 side by side in one run, next to the lockstep result of the same scenario and duration.
 
-    scripts/bench_realtime.py [--duration 60] [--cases case1 case2 arm] [--variants rt rt-plain]
+    scripts/bench_realtime.py [--duration 60] [--cases case1 case2 arm] [--variants rt rt-plain rt-composed]
 
 Per run (ehm.realtime.periods defines the terms; the first 0.1 s, the controller's start-up, is left out):
 - fresh+on time: share of 1 ms periods stepped on time (lateness < 1 period) with a command computed from
@@ -20,7 +20,9 @@ Per run (ehm.realtime.periods defines the terms; the first 0.1 s, the controller
   /proc over the run from sim time 1 s; 100 = one CPU): where the 1 kHz chain's time goes.
 
 Variants: ``rt`` = the default real-time path (separate processes, real-time profile on: SCHED_FIFO,
-mlockall, gc freeze, pinning where permitted); ``rt-plain`` = the same without the profile. Without the
+mlockall, gc freeze, pinning where permitted); ``rt-plain`` = the same without the profile; ``rt-composed``
+= ``rt`` with the controller and the actuation node composed in one process on one executor
+(``scripts/run.py --compose controller,actuation``; the CPU column then shows that process under both). Without the
 profile the numbers measure the machine's other load as much as the graph. Any --duration > 0 is taken
 (60 s is the issue's; shorter runs for a quick look).
 """
@@ -50,7 +52,8 @@ from ehm.sim.loop import ClosedLoop  # noqa: E402
 from ehm.sim.scenario import deep_merge, expand_variants, load_scenario_mapping, scenario_from_mapping  # noqa: E402
 
 CASES = {"case1": ("case1_constrained", None), "case2": ("case2_disturbance", "C1"), "arm": ("arm_square", "C1")}
-VARIANTS = {"rt": {"rt_profile": True}, "rt-plain": {"rt_profile": False}}
+VARIANTS = {"rt": {"rt_profile": True}, "rt-plain": {"rt_profile": False},
+            "rt-composed": {"rt_profile": True, "compose": ("controller", "actuation")}}
 #: Leave out the controller's start-up (first plan, first command) [s].
 SKIP_START = 0.1
 #: |ẋ_p| above which the plan counts as moving [m/s].
@@ -153,7 +156,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--duration", type=float, default=60.0, help="seconds per run (default 60)")
     ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
-    ap.add_argument("--variants", nargs="+", default=["rt", "rt-plain"], choices=list(VARIANTS))
+    ap.add_argument("--variants", nargs="+", default=["rt", "rt-plain", "rt-composed"],
+                    choices=list(VARIANTS))
     ap.add_argument("--domain-id", type=int, default=100 + os.getpid() % 100,
                     help="ROS_DOMAIN_ID of the runs (default: one of 100..199 from the pid, not the shared 42)")
     ap.add_argument("--keep", help="keep the runs (bags, logs, period records) under this directory")

@@ -51,6 +51,9 @@ def main(argv=None) -> int:
                     help="do not start the description node (/joint_states, /tf, /robot_description, markers)")
     ap.add_argument("--single-process", action="store_true",
                     help="run all nodes in this process on one executor (faster; same results)")
+    ap.add_argument("--compose", metavar="NODE,NODE", type=lambda v: tuple(n for n in v.split(",") if n),
+                    default=(), help="run these nodes in one process on one executor, as a component container "
+                                     "(e.g. controller,actuation: no inter-process hop on the 1 kHz chain)")
     ap.add_argument("--live", type=int, metavar="PORT",
                     help="serve the graph live in Foxglove on ws://127.0.0.1:PORT (0: any free port; scripts/live.py)")
     ap.add_argument("--netns", action="append", default=[], metavar="NODE=NAMESPACE",
@@ -103,6 +106,7 @@ def _run(a) -> int:
                                     description=not a.no_description, hosts=a.hosts, namespace=a.namespace,
                                     rt_profile=not a.no_rt_profile,
                                     observers=("live_bridge",) if a.live is not None else (),
+                                    compose=a.compose,
                                     node_options={"all": {"best_effort": a.best_effort, "drop_fraction": a.drop,
                                                           "drop_seed": a.drop_seed}})
     except (ConfigError, ValueError, FileNotFoundError) as exc:

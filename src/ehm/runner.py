@@ -175,7 +175,7 @@ class GraphRun:
     def __init__(self, name: str, mapping: dict, out: Path, record: bool = True, executor: str = "single",
                  domain_id: int | None = None, extra_node_options: dict | None = None, pin: bool = True,
                  description: bool = True, hosts: dict[str, str] | None = None, namespace: str | None = None,
-                 rt_profile: bool | str = True, observers: tuple[str, ...] = ()):
+                 rt_profile: bool | str = True, observers: tuple[str, ...] = (), compose: tuple[str, ...] = ()):
         self.name = name
         #: tool processes started beside the graph that read its topics (keys of TOOL_READS, e.g. the live
         #: view's "live_bridge"): their reads are counted in the start conditions like the description node's
@@ -198,9 +198,13 @@ class GraphRun:
             raise ValueError(f"hosts: unknown node(s) {unknown}; nodes: {list(NODES + TOOL_NODES)}")
         self.description = description
         self.mapping = mapping
+        #: nodes run in one process on one executor (ehm.nodes.container), e.g. ("controller", "actuation")
+        self.compose: tuple[str, ...] = ()
         #: what the nodes receive: the run with its files inline (a node needs no config/ checkout)
         self.resolved = resolve_scenario(mapping)
         self.scenario = scenario_from_mapping(self.resolved)
+        if compose:
+            self.compose = self._check_compose(compose)
         # validate everything before starting anything: build the run's core objects once (~0.1 s)
         from ehm.sim.loop import ClosedLoop
 
@@ -221,6 +225,25 @@ class GraphRun:
         self.logs: dict[str, Path] = {}
         #: nodes that did not exit within the grace period after the final SIGINT (killed)
         self.hung_at_stop: list[str] = []
+
+    def _check_compose(self, compose) -> tuple[str, ...]:
+        """The composed group in the chain's order (ehm.nodes.container.check_group); ValueError where it
+        cannot run: over CAN the actuation node's place is the bridge's, and one process has one host."""
+        from ehm.nodes.container import COMPOSABLE, check_group
+
+        group = check_group(compose)
+        if "actuation" in group and self.scenario.actuation.kind == "can":
+            raise ValueError("compose: over CAN the bridge node takes the actuation node's place and keeps a "
+                             "process of its own")
+        if len({self.hosts.get(n) for n in group}) > 1:
+            raise ValueError(f"compose: the nodes of {list(group)} are given different hosts: one process "
+                             "runs on one host")
+        return tuple(n for n in COMPOSABLE if n in group)
+
+    def group_profile_node(self) -> str:
+        """The node whose real-time profile the composed process takes: the first of the group in the
+        chain's order (PROFILE_NODES: actuation, controller, planner, command)."""
+        return next(n for n in PROFILE_NODES if n in self.compose)
 
     def _tool_reads(self) -> list[str]:
         """Ports read outside the schedule: by the description node (if started) and the observers."""
@@ -277,25 +300,57 @@ class GraphRun:
             start_can_processes(self, env, py)
             module = {node: role_module(node, self.scenario) for node in files}
         for node, f in files.items():
+            if node in self.compose:
+                if node == self.compose[0]:
+                    self._start_container(py, env, files)
+                continue
             log = self.out / "logs" / f"{node}.log"
             self.logs[node] = log
             fh = open(log, "wb")  # noqa: SIM115 - closed in stop()
             nice, cpus = NICENESS.get(node, 0), pins.get(node)
-            node_env_ = env
-            if self.profiled(node):
-                from ehm.realtime.profile import PRIORITY_CAP_ENV, PROFILE_ENV
-
-                node_env_ = {**env, PROFILE_ENV: node if self.rt_profile is True else f"{node}:{self.rt_profile}"}
-                if self.priority_cap() is not None:
-                    node_env_[PRIORITY_CAP_ENV] = str(self.priority_cap())
             self.procs[node] = subprocess.Popen(
                 host_command(self.hosts.get(node),
                              [py, "-m", f"ehm.nodes.{module[node]}", "--ros-args", "-r",
                               f"__ns:={self.namespace}", "--params-file", str(f)]),
-                stdout=fh, stderr=subprocess.STDOUT, env=node_env_, cwd=str(REPO_ROOT), start_new_session=True,
-                preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
+                stdout=fh, stderr=subprocess.STDOUT, env=self._profile_env(env, node), cwd=str(REPO_ROOT),
+                start_new_session=True, preexec_fn=_child_setup(nice, cpus) if (nice or cpus) else None)
             fh.close()
         self._start_lifecycle_manager(py, env)
+
+    def _profile_env(self, env: dict, node: str) -> dict:
+        """``env`` plus the real-time profile of ``node`` where it gets one (:meth:`profiled`)."""
+        if not self.profiled(node):
+            return env
+        from ehm.realtime.profile import PRIORITY_CAP_ENV, PROFILE_ENV
+
+        out = {**env, PROFILE_ENV: node if self.rt_profile is True else f"{node}:{self.rt_profile}"}
+        if self.priority_cap() is not None:
+            out[PRIORITY_CAP_ENV] = str(self.priority_cap())
+        return out
+
+    def _start_container(self, py: str, env: dict, files: dict) -> None:
+        """The composed group in one process (ehm.nodes.container): one Popen, one log, under each node's
+        name in procs and logs; each node's parameters file keyed by its name (every file is read by every
+        node of the process); profiled as the group's first node in the chain's order. Not pinned: pinned
+        to one CPU, the middleware's receive threads of the process (SCHED_FIFO too) queued behind its 1 kHz
+        loop there (case 1, controller + actuation composed, 6 s: controller ticks up to 6 ms apart and a
+        50 ms stale plan; unpinned: ≤ 3 ms, none)."""
+        group, lead = self.compose, self.group_profile_node()
+        args = []
+        for node in group:
+            cfg = yaml.safe_load(files[node].read_text())["/**"]
+            files[node].write_text(yaml.safe_dump({f"/**/{node}": cfg}, sort_keys=False))
+            args += ["--params-file", str(files[node])]
+        log = self.out / "logs" / f"{'+'.join(group)}.log"
+        with open(log, "wb") as fh:
+            proc = subprocess.Popen(
+                host_command(self.hosts.get(lead),
+                             [py, "-m", "ehm.nodes.container", *group, "--ros-args", "-r",
+                              f"__ns:={self.namespace}", *args]),
+                stdout=fh, stderr=subprocess.STDOUT, env=self._profile_env(env, lead), cwd=str(REPO_ROOT),
+                start_new_session=True)
+        for node in group:
+            self.procs[node], self.logs[node] = proc, log
 
     def _start_lifecycle_manager(self, py: str, env: dict) -> None:
         """The process that configures and activates the managed nodes (on the controller's host)."""
@@ -415,15 +470,18 @@ class GraphRun:
         """SIGUSR1 to the processes of ``nodes`` that still run: each writes every thread's stack to its
         log (faulthandler, ehm.nodes.process), which says where a node that did not go on waits; then a
         moment for the writes."""
-        asked = []
+        asked, pids = [], set()
         for node in nodes:
             p = self.procs.get(node)
             if p is not None and p.poll() is None:
+                asked.append(node)
+                if p.pid in pids:   # a composed process: asked once
+                    continue
+                pids.add(p.pid)
                 try:
                     os.kill(p.pid, signal.SIGUSR1)
-                    asked.append(node)
                 except ProcessLookupError:
-                    pass
+                    asked.pop()
         if asked:
             time.sleep(STACK_DUMP_WAIT)
             print(f"[run] stacks of {asked} written to their logs", file=sys.stderr, flush=True)
@@ -536,10 +594,11 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
                       node_options: dict | None = None, pin: bool = True,
                       description: bool = True, hosts: dict[str, str] | None = None,
                       namespace: str | None = None, rt_profile: bool = True,
-                      observers: tuple[str, ...] = ()) -> list[RunResult]:
+                      observers: tuple[str, ...] = (), compose: tuple[str, ...] = ()) -> list[RunResult]:
     """Run every selected variant of a scenario file; bags under ``out`` (default bags/<name>); the graph
     under ROS namespace ``namespace`` (default /ehm); ``observers``: tool processes already reading the
-    graph's topics (keys of TOOL_READS, e.g. "live_bridge"), counted in the start conditions."""
+    graph's topics (keys of TOOL_READS, e.g. "live_bridge"), counted in the start conditions; ``compose``:
+    nodes run in one process on one executor (ehm.nodes.container)."""
     from ehm.sim.scenario import deep_merge
 
     data = load_scenario_mapping(path)
@@ -554,12 +613,16 @@ def run_scenario_file(path, out: str | Path | None = None, variants: list[str] |
         raise ValueError(f"unknown variant(s) {unknown}; the scenario has {list(runs)}")
     if hosts and single_process:
         raise ValueError("hosts (network namespaces) need one process per node: not with single_process")
+    if compose and single_process:
+        raise ValueError("compose groups nodes of the separate-process graph: not with single_process, "
+                         "where every node shares one process already")
     results = []
     single = len(runs) == 1
     for v in selected:
         g = GraphRun(v, runs[v], base if single else base / v, record=record, executor=executor,
                      domain_id=domain_id, extra_node_options=node_options, pin=pin, description=description,
-                     hosts=hosts, namespace=namespace, rt_profile=rt_profile, observers=observers)
+                     hosts=hosts, namespace=namespace, rt_profile=rt_profile, observers=observers,
+                     compose=compose)
         if single_process:
             results.append(g.run_single_process(timeout=timeout))
         else:

@@ -110,6 +110,16 @@ def _apply_realtime_profile(node) -> None:
 def run_node(factory, argv: list[str] | None = None, executor: str = "single") -> int:
     """Create the node from ``factory()``, spin until shutdown/SIGINT/SIGTERM or ``node.done``, return
     the exit code (``node.exit_code`` if set; 2 for a configuration error)."""
+    return run_nodes([factory], argv, executor)
+
+
+def run_nodes(factories, argv: list[str] | None = None, executor: str = "single") -> int:
+    """Create the nodes from ``factories`` (in order) in this process and spin them on one executor, as a
+    ROS 2 component container does (:mod:`ehm.nodes.container`): until shutdown/SIGINT/SIGTERM or until a
+    node is ``done``; the exit code is the largest ``node.exit_code`` (2 for a configuration error). At most
+    one node may bring its own spin loop (``spin_once(executor)``, the real-time actuation node); a polling
+    node (the recorder) runs alone. The real-time profile is the process's: applied once, after the set-up
+    of every node."""
     rclpy.init(args=argv if argv is not None else sys.argv)
     stop = _STOP
     stop["flag"] = False
@@ -122,25 +132,35 @@ def run_node(factory, argv: list[str] | None = None, executor: str = "single") -
     # `kill -USR1 <pid>`: every thread's stack on stderr (the node's log): where a node that does not go on
     # waits (the runner asks for this before it kills a node that hung)
     dump_stacks_on_signal()
-    node = None
+    nodes = []
     code = 0
     supervisor = _supervisor_pid()
+    ex = None
     try:
         try:
-            node = factory()
+            for factory in factories:
+                nodes.append(factory())
         except (ConfigError, ValueError) as exc:
             print(f"[ehm] configuration error: {exc}", file=sys.stderr, flush=True)
             return 2
+        node = nodes[0]
         _apply_realtime_profile(node)
         poll_period = getattr(node, "poll_period", 0.0) if callable(getattr(node, "poll", None)) else 0.0
-        ex = None
+        if poll_period and len(nodes) > 1:
+            raise ValueError("a polling node (the recorder) runs in a process of its own")
+        spinners = [n for n in nodes if callable(getattr(n, "spin_once", None))]
+        if len(spinners) > 1:
+            raise ValueError("at most one node of a process may bring its own spin loop")
         if not poll_period:
-            ex = make_executor(getattr(node, "executor_kind", executor))
-            ex.add_node(node)
-        spin = getattr(node, "spin_once", None) if ex is not None else None
+            # one kind for the process: events if any node asks for it (SCHED_FIFO, _apply_realtime_profile)
+            kinds = {getattr(n, "executor_kind", executor) for n in nodes}
+            ex = make_executor("events" if "events" in kinds else kinds.pop())
+            for n in nodes:
+                ex.add_node(n)
+        spin = spinners[0].spin_once if spinners and ex is not None else None
         last_check = last_ok = time.monotonic()
         monotonic = time.monotonic
-        while not stop["flag"] and not getattr(node, "done", False):
+        while not stop["flag"] and not any(getattr(n, "done", False) for n in nodes):
             if spin is not None:   # a node with its own spin loop (the real-time actuation node)
                 spin(ex)
             elif ex is not None:
@@ -159,21 +179,23 @@ def run_node(factory, argv: list[str] | None = None, executor: str = "single") -
                     node.get_logger().error(f"supervising runner (pid {supervisor}) is gone: exiting")
                     code = 4
                     break
-        code = code or int(getattr(node, "exit_code", 0) or 0)
+        code = code or max(int(getattr(n, "exit_code", 0) or 0) for n in nodes)
         if ex is None:
             node.poll()   # what arrived since the last take
-        close = getattr(node, "close", None)
-        if callable(close):
-            close()
-        if rclpy.ok() and not flush_publishers(node):
-            node.get_logger().warning(f"shutdown: not every subscriber acknowledged within "
-                                      f"{SHUTDOWN_ACK_TIMEOUT} s (a recorder may miss the last messages)")
+        for n in nodes:
+            close = getattr(n, "close", None)
+            if callable(close):
+                close()
+        for n in nodes:
+            if rclpy.ok() and not flush_publishers(n):
+                n.get_logger().warning(f"shutdown: not every subscriber acknowledged within "
+                                       f"{SHUTDOWN_ACK_TIMEOUT} s (a recorder may miss the last messages)")
         if ex is not None:
             ex.shutdown(timeout_sec=1.0)
     finally:
-        if node is not None:
+        for n in nodes:
             try:
-                node.destroy_node()
+                n.destroy_node()
             except Exception:  # noqa: BLE001 - shutting down anyway
                 pass
         if rclpy.ok():
