@@ -271,6 +271,8 @@ class GraphRun:
                     opts.setdefault("wait_for", realtime_wait_for(self.record, self.scenario, tools))
                     if self.scenario.actuation.kind != "can":
                         opts.setdefault("period_record", str(self.out / "periods.npz"))
+                    else:   # the bridge is not managed: its run starts once the managed nodes are active
+                        opts.setdefault("wait_for_active", list(managed_nodes(self.scenario)))
                 if node in managed_nodes(self.scenario):
                     opts.setdefault("managed", True)   # activated by the lifecycle manager (start())
                 cfg = {"scenario": self.resolved, "node": opts}

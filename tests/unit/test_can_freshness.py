@@ -62,8 +62,10 @@ def test_updates_before_the_start_do_not_count_and_lateness_is_measured():
 
 def test_over_can_scenario_is_case1_in_real_time():
     a, b = load_yaml(resolve_path(OVER_CAN)), load_yaml(resolve_path(CASE1))
-    differ = {"name", "description", "mode", "actuation"}
+    differ = {"name", "description", "mode", "actuation", "controller"}
     assert {k: v for k, v in a.items() if k not in differ} == {k: v for k, v in b.items() if k not in differ}
+    # the controller: case 1's, with the one gain the bus's two extra periods of loop delay need lowered
+    assert a["controller"] == {**b["controller"], "overrides": {"k3": 20.0}}
     sc = scenario_from_mapping(a)
     assert sc.mode == "realtime" and sc.actuation.kind == "can" and sc.actuation.ecu == "simulated"
     cfg = scenario_can_config(sc)

@@ -6,7 +6,10 @@ python-can's ``virtual`` interface connects only the buses of one process, and t
 its own port and registers it as a file ``<directory>/<channel>/<port>`` (content: its pid); ``send``
 delivers a copy of the frame to every other registered member (like a bus: broadcast, in order per
 sender, nothing delivered to the sender unless ``receive_own_messages``). Received frames carry the
-receive time (``time.time()``) as timestamp, like SocketCAN. No arbitration, bit timing or bus errors are
+time they were put on the bus (the sender's ``time.time()`` at ``send``) as timestamp: on a CAN bus a
+frame arrives within microseconds of its transmission, and SocketCAN stamps it in the kernel at its
+arrival, not when the application reads it (a reader that drains its socket once per 1 ms period would
+otherwise date every frame of the period at the drain). No arbitration, bit timing or bus errors are
 modelled; error frames sent by a test are delivered like data frames.
 
 Interface name for :func:`ehm.hardware.link.open_bus`: ``ehm_loopback``; ``channel`` is any name;
@@ -155,8 +158,8 @@ class LoopbackBus(can.BusABC):
             raise can.CanOperationError(f"loopback receive failed: {exc}", exc.errno) from exc
         if len(packet) != _FMT.size:
             return None, False
-        _, arb, flags, dlc, data = _FMT.unpack(packet)
-        msg = can.Message(timestamp=time.time(), arbitration_id=arb, is_extended_id=bool(flags & _F_EXT),
+        sent, arb, flags, dlc, data = _FMT.unpack(packet)
+        msg = can.Message(timestamp=sent, arbitration_id=arb, is_extended_id=bool(flags & _F_EXT),
                           is_remote_frame=bool(flags & _F_RTR), is_error_frame=bool(flags & _F_ERR),
                           is_fd=bool(flags & _F_FD), bitrate_switch=bool(flags & _F_BRS),
                           error_state_indicator=bool(flags & _F_ESI), dlc=dlc, data=data[:dlc],

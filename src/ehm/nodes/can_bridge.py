@@ -148,6 +148,11 @@ class CanBridgeNode(Node):
 
         self.authority = AuthorityWatch(self, {node_topic(self, TOPICS["valve_commands"]): (fq_name(self, "controller"),
                                                                          *opts.authorised_publishers)})
+        from ehm.nodes.active_watch import ActiveWatch
+
+        #: the run starts once the managed nodes named in node.wait_for_active report active (the controller)
+        self.active_watch = ActiveWatch(self, opts.wait_for_active)
+        self._last_stamp_ns = -1   # stamp of the last published state [ns]
         try:
             from std_srvs.srv import Trigger
 
@@ -290,7 +295,8 @@ class CanBridgeNode(Node):
                 self._start(now)
             elif now - self._created > self.setup.options.startup_timeout:
                 why = "; ".join(str(d) for d in self.core.diagnostics() if d.level >= Level.WARN) if not usable \
-                    else f"the graph is not up (node.wait_for {list(self.setup.options.wait_for)})"
+                    else (f"the graph is not up (node.wait_for {list(self.setup.options.wait_for)}; not active "
+                          f"yet: {self.active_watch.waiting_for()})")
                 self.get_logger().fatal(f"the run did not start within {self.setup.options.startup_timeout} s: {why}")
                 self.exit_code = 3
                 self._finish(now)
@@ -312,12 +318,12 @@ class CanBridgeNode(Node):
 
     def _graph_ready(self) -> bool:
         """``node.wait_for`` ("topic:count": at least count subscribers; scripts/run.py lists the graph's
-        readers) holds."""
+        readers) holds and the managed nodes of ``node.wait_for_active`` report active."""
         for w in self.setup.options.wait_for:
             topic, _, count = w.rpartition(":")
             if self.count_subscribers(topic) < int(count):
                 return False
-        return True
+        return self.active_watch.all_active(time.monotonic())
 
     def _start(self, now: float) -> None:
         self.t0 = now
@@ -331,13 +337,36 @@ class CanBridgeNode(Node):
                                f"({self.setup.scenario.duration:.3g} s, state {self.core.state.name})")
 
     def _publish_state(self) -> None:
-        ns = self.get_clock().now().nanoseconds
+        ns = self._sample_stamp_ns()
+        if ns <= self._last_stamp_ns:
+            return   # no sensor frame newer than the published state's: the controller has acted on it
+        self._last_stamp_ns = ns
         js, hs = self._messages.fill(ns, self._measurement())
         self.pub_state.publish(js)
         self.pub_hyd.publish(hs)
         if self.n_published % self.setup.schedule.planner_every == 0:
             self.pub_state_slow.publish(js)
         self.n_published += 1
+
+    def _sample_stamp_ns(self) -> int:
+        """The measurement's time [ns]: the bus receive time of the oldest of its newest sensor frames (a
+        state's stamp is when its data was acquired, ROS's convention), at most now. Not the publication's
+        time: the controller evaluates its reference at the stamp, and the age of the sensor data at this
+        update wanders between 0 and 1 ms as the ECU's and the bridge's 1 kHz loops drift against each
+        other; stamped at the publication, that jitter entered the control error (offline, case 1 with
+        the sample age jittering between 1 and 2 periods: RMS(x - x_p) 0.30 mm against 0.036 mm with a
+        steady 2-period delay; over CAN: 0.8 mm and the spool chattering). An interface's timestamps that
+        are not on the wall clock, or older than the sensor timeout: the update's time."""
+        now_ns = self.get_clock().now().nanoseconds
+        stamps = [v.timestamp for v in self.core.decoder.values.values() if math.isfinite(v.timestamp)]
+        if not stamps:
+            return now_ns
+        oldest = int(min(stamps) * 1e9)
+        # an interface whose timestamps are not the wall clock (a device's own time base) or a stale frame:
+        # the update's time (a usable measurement is at most timeouts.sensor old by the bridge's own clock)
+        if not 0 <= now_ns - oldest <= self.core.config.timeouts.sensor * 1e9:
+            return now_ns
+        return oldest
 
     def _on_transition(self, state: BridgeState) -> None:
         old, self._state = self._state, state

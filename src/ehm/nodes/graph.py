@@ -43,6 +43,9 @@ class NodeOptions:
     itself at start (a node started by hand, a test). fault_transition / fault_kind: fault injection — the
     callback of this lifecycle transition (configure | activate | deactivate | cleanup) hangs until the
     process is asked to stop ("hang": SIGINT/SIGTERM of a node process, for process runs) or fails ("fail").
+    wait_for_active: real time, CAN bridge node: the managed nodes (names in the graph's namespace) that must
+    report ``active`` before the run starts, besides ``wait_for`` (:mod:`ehm.nodes.active_watch`; the runner
+    sets the controller over CAN).
     """
 
     executor: str = "single"
@@ -57,6 +60,7 @@ class NodeOptions:
     period_record: str = ""
     authorised_publishers: tuple[str, ...] = ()
     managed: bool = False
+    wait_for_active: tuple[str, ...] = ()
     fault_transition: str = ""
     fault_kind: str = "hang"
 
@@ -73,6 +77,9 @@ class NodeOptions:
                              f"got {self.fault_transition!r}")
         if self.fault_kind not in ("hang", "fail"):
             raise ValueError(f"fault_kind must be 'hang' or 'fail', got {self.fault_kind!r}")
+        for name in self.wait_for_active:
+            if not isinstance(name, str) or not name or "/" in name:
+                raise ValueError(f"wait_for_active entries are node names in the graph's namespace, got {name!r}")
         for w in self.wait_for:
             topic, _, count = w.rpartition(":")
             if not topic or not count.isdigit():
