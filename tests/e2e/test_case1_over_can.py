@@ -30,8 +30,9 @@ from ehm.hardware.launch import fifo_permitted
 # 300 s test timeout; with the real-time data path and the profile's priorities capped below the bridge over
 # CAN (ehm.runner.GraphRun.priority_cap: controller 39, planner 29, command 24 under the bridge's 40 and the
 # ECU's 50) both runs complete here in 16-22 s wall and the direct run tracks (RMS 0.03 mm). What keeps it
-# slow is issue 18's own target: the bridge's freshness was 96.4 % and 96.4 % against 99 % in two runs
-# (94-98 % before); run it with EHM_TEST_MARKERS=slow scripts/test.sh tests/e2e/test_case1_over_can.py
+# slow is issue 18's own tracking target: 2026-12-25 (scripts/bench_can.py --runs 3, idle) freshness 99.3-99.8 %
+# (met), RMS ratio 4-8 against 1.5 (README, "Running on a machine"); run it with
+# EHM_TEST_MARKERS=slow scripts/test.sh tests/e2e/test_case1_over_can.py
 pytestmark = [pytest.mark.e2e, pytest.mark.ros, pytest.mark.timing, pytest.mark.slow]
 FRESH_TARGET = 0.99
 RMS_RATIO_TARGET = 1.5

@@ -229,3 +229,18 @@ def test_intake_rejects_corruption_length_and_repeats(rig):
         "counter wrong sequence"
     st_ = intake.stats["Position_Cylinder"]
     assert (st_.received, st_.crc_errors, st_.counter_errors, st_.lost) == (2, 2, 2, 1)
+
+
+def test_acquisition_time_is_the_oldest_frames_bus_time_within_the_sensor_timeout():
+    """A measurement's time (the CAN bridge's state stamp): the bus timestamp of the oldest of its frames;
+    the caller's time where there is none, where it lies in the future, or where it is older than the sensor
+    timeout (timestamps not on the wall clock)."""
+    from ehm.hardware.codec import SensorValue, acquisition_time
+
+    now, timeout = 1_000.0, 0.02
+    fresh = [SensorValue(timestamp=now - 0.0004), SensorValue(timestamp=now - 0.0011), SensorValue()]
+    assert acquisition_time(fresh, now, timeout) == now - 0.0011
+    assert acquisition_time([SensorValue(), SensorValue()], now, timeout) == now
+    assert acquisition_time([SensorValue(timestamp=now + 0.5)], now, timeout) == now          # future
+    assert acquisition_time([SensorValue(timestamp=12.5)], now, timeout) == now               # a device's clock
+    assert acquisition_time([SensorValue(timestamp=now - timeout)], now, timeout) == now - timeout

@@ -319,6 +319,19 @@ def opening_of_current(section: SectionMap, direction: str, current: float) -> f
 
 
 # -------------------------------------------------------------------------------------------- sensors
+def acquisition_time(values, now: float, max_age: float) -> float:
+    """When a measurement assembled from ``values`` (SensorValue) was acquired [s, wall clock]: the bus
+    timestamp of the oldest of their frames, at most ``now``. ``now`` itself where none has a timestamp,
+    or where the oldest is more than ``max_age`` [s] old or in the future (an interface whose timestamps
+    are not on the wall clock, e.g. a device's own time base; a usable measurement is never older than the
+    sensor timeout)."""
+    stamps = [v.timestamp for v in values if math.isfinite(v.timestamp)]
+    if not stamps:
+        return now
+    oldest = min(stamps)
+    return oldest if 0.0 <= now - oldest <= max_age else now
+
+
 @dataclass
 class SensorValue:
     """Newest value of one mapped sensor signal: SI ``value`` (NaN if the sensor reported an error code

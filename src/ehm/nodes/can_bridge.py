@@ -42,6 +42,7 @@ import time
 from rclpy.node import Node
 
 from ehm.config import ConfigError
+from ehm.hardware.codec import acquisition_time
 from ehm.hardware.diagnostics import Diagnostic, Level
 from ehm.hardware.freshness import FreshnessMeter
 from ehm.hardware.launch import BRIDGE_NODE_NAME, bridge_for_scenario
@@ -356,17 +357,11 @@ class CanBridgeNode(Node):
         other; stamped at the publication, that jitter entered the control error (offline, case 1 with
         the sample age jittering between 1 and 2 periods: RMS(x - x_p) 0.30 mm against 0.036 mm with a
         steady 2-period delay; over CAN: 0.8 mm and the spool chattering). An interface's timestamps that
-        are not on the wall clock, or older than the sensor timeout: the update's time."""
+        are not on the wall clock, or older than the sensor timeout: the update's time
+        (:func:`ehm.hardware.codec.acquisition_time`)."""
         now_ns = self.get_clock().now().nanoseconds
-        stamps = [v.timestamp for v in self.core.decoder.values.values() if math.isfinite(v.timestamp)]
-        if not stamps:
-            return now_ns
-        oldest = int(min(stamps) * 1e9)
-        # an interface whose timestamps are not the wall clock (a device's own time base) or a stale frame:
-        # the update's time (a usable measurement is at most timeouts.sensor old by the bridge's own clock)
-        if not 0 <= now_ns - oldest <= self.core.config.timeouts.sensor * 1e9:
-            return now_ns
-        return oldest
+        t = acquisition_time(self.core.decoder.values.values(), now_ns / 1e9, self.core.config.timeouts.sensor)
+        return min(now_ns, int(round(t * 1e9)))
 
     def _on_transition(self, state: BridgeState) -> None:
         old, self._state = self._state, state
