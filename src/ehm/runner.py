@@ -280,7 +280,9 @@ class GraphRun:
             # keyed /** (any node name, any namespace): the file is passed to this node's process only, so a
             # node renamed (__node:=) or namespaced (__ns:=) still gets it, and so does the CAN bridge node
             # in the actuation node's place
-            f.write_text(yaml.safe_dump(params_file("/**", cfg), sort_keys=False))
+            # a composed node's file is read by every node of its process: keyed by the node's name there
+            key = f"/**/{node}" if node in self.compose else "/**"
+            f.write_text(yaml.safe_dump(params_file(key, cfg), sort_keys=False))
             files[node] = f
         return files
 
@@ -332,17 +334,13 @@ class GraphRun:
 
     def _start_container(self, py: str, env: dict, files: dict) -> None:
         """The composed group in one process (ehm.nodes.container): one Popen, one log, under each node's
-        name in procs and logs; each node's parameters file keyed by its name (every file is read by every
-        node of the process); profiled as the group's first node in the chain's order. Not pinned: pinned
+        name in procs and logs; each node's parameters file is keyed by its name (_write_params: every file
+        is read by every node of the process); profiled as the group's first node in the chain's order. Not pinned: pinned
         to one CPU, the middleware's receive threads of the process (SCHED_FIFO too) queued behind its 1 kHz
         loop there (case 1, controller + actuation composed, 6 s: controller ticks up to 6 ms apart and a
         50 ms stale plan; unpinned: ≤ 3 ms, none)."""
         group, lead = self.compose, self.group_profile_node()
-        args = []
-        for node in group:
-            cfg = yaml.safe_load(files[node].read_text())["/**"]
-            files[node].write_text(yaml.safe_dump({f"/**/{node}": cfg}, sort_keys=False))
-            args += ["--params-file", str(files[node])]
+        args = [a for node in group for a in ("--params-file", str(files[node]))]
         log = self.out / "logs" / f"{'+'.join(group)}.log"
         with open(log, "wb") as fh:
             proc = subprocess.Popen(
